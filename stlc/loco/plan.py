@@ -14,7 +14,7 @@ the STL-MPC return the same type; the optimiser's fields stay None for ALIP.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
@@ -49,12 +49,18 @@ class LocoPlan:
     """The exact monitor's robustness of :meth:`y`; None when no spec was evaluated."""
     solve_time: float | None = None
     """Wall time of the solve (s)."""
+    origin: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    """World position of segment 0's stance foot (m): only specs over world positions (the
+    stepping stones' ``foot_x``, ``foot_y``) read it."""
 
     def __post_init__(self) -> None:
-        x, u, T = (np.asarray(a, dtype=float) for a in (self.x, self.u, self.T))
+        x, u, T, o = (np.asarray(a, dtype=float) for a in (self.x, self.u, self.T, self.origin))
         object.__setattr__(self, "x", x)
         object.__setattr__(self, "u", u)
         object.__setattr__(self, "T", T)
+        object.__setattr__(self, "origin", o)
+        if o.shape != (3,):
+            raise DataError(f"LocoPlan.origin must be a 3-vector, got shape {o.shape}")
         object.__setattr__(self, "stance", tuple(self.stance))
         if x.ndim != 3 or x.shape[2] != N_STATE or x.shape[1] < 2:
             raise DataError(f"LocoPlan.x must have shape (S, K+1, {N_STATE}), got {x.shape}")
@@ -110,9 +116,18 @@ class LocoPlan:
         return np.hstack([xs, us])
 
     def signals(self) -> dict[str, np.ndarray]:
-        """:meth:`y` as {signal name: column}, for the monitor of a spec over Y_NAMES."""
+        """The signals of ``specs/loco.stl`` and ``specs/stones.stl`` on the rows of :meth:`y`:
+        its 12 columns (Y_NAMES), ``side`` (the stance sign of each row's segment) and
+        ``foot_x``, ``foot_y`` (the world position of each row's stance foot, from
+        :attr:`origin` and :attr:`footholds`)."""
         y = self.y()
-        return {name: y[:, i] for i, name in enumerate(Y_NAMES)}
+        out = {name: y[:, i] for i, name in enumerate(Y_NAMES)}
+        rows = self._rows(np.arange(self.n_segments, dtype=float))
+        seg = rows.astype(int)
+        out["side"] = np.array([self.stance[j].sign for j in seg], dtype=float)
+        world = self.origin + self.footholds
+        out["foot_x"], out["foot_y"] = world[seg, 0], world[seg, 1]
+        return out
 
     def com_path(self) -> np.ndarray:
         """(S*K + 1, 3) CoM positions in segment 0's stance frame (for plots)."""
@@ -126,6 +141,11 @@ class LocoPlan:
         S, K = self.n_segments, self.knots
         shifted = p + self.footholds[:, None, :]
         return np.vstack([shifted[:, :K, :].reshape(S * K, 3), shifted[-1, K]])
+
+    def _rows(self, per_segment: np.ndarray) -> np.ndarray:
+        """A per-segment value repeated onto the rows of :meth:`y` (the last row: segment
+        S - 1)."""
+        return np.append(np.repeat(per_segment, self.knots), per_segment[-1])
 
 
 class Planner(Protocol):

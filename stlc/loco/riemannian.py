@@ -77,6 +77,11 @@ class Margins:
     """Lateral apex offset within [0.71, 1.22] d."""
     zeta_y: float = 0.5
     """Lateral velocity at the keyframe up to ~0.5 w d = 0.21 m/s (lateral apex out of phase)."""
+    keyframe: float = 1.0
+    """Tolerance of phi_keyframe, |p_com_x| <= tol, as a multiple of the CoM's travel in one
+    nominal knot at the apex, v_apex T_nom / K (11 mm): the literal p_com_x == 0 has robustness
+    -|p_com_x| <= 0 and could never make phi_stable positive. With 1.0 the knot nearest to any
+    apex keeps at least half of the tolerance."""
 
     def __post_init__(self) -> None:
         for name in ("sigma_x", "sigma_y"):
@@ -85,7 +90,7 @@ class Margins:
                     f"Margins.{name} must lie in (0, 1), got {getattr(self, name)}: a sigma "
                     "margin of 1 or more joins the two mirror components of the region"
                 )
-        for name in ("zeta_x", "zeta_y"):
+        for name in ("zeta_x", "zeta_y", "keyframe"):
             if not getattr(self, name) > 0:
                 raise DataError(f"Margins.{name} must be positive, got {getattr(self, name)}")
 
@@ -101,6 +106,8 @@ class RiemannianBox:
     dzeta: tuple[float, float]
     s_apex: float
     lateral_offset: float
+    keyframe_tol: float
+    """Tolerance of phi_keyframe on p_com_x (m), see :attr:`Margins.keyframe`."""
 
     @classmethod
     def of(cls, gait: GaitParams, margins: Margins | None = None) -> RiemannianBox:
@@ -125,7 +132,20 @@ class RiemannianBox:
             dzeta=(m.zeta_x * scale_x, m.zeta_y * scale_y),
             s_apex=nom.v_apex / gait.omega,
             lateral_offset=nom.lateral_offset,
+            keyframe_tol=m.keyframe * nom.v_apex * gait.dt_nom,
         )
+
+    def spec_params(self) -> dict[str, float]:
+        """The parameters of ``specs/loco.stl`` that describe this region (phi_keyframe,
+        phi_riem), so that the numbers live here and not in the spec file."""
+        return {
+            "w": self.omega,
+            "sigma_nom_x": self.sigma_nom[0], "sigma_nom_y": self.sigma_nom[1],
+            "zeta_nom_x": self.zeta_nom[0], "zeta_nom_y": self.zeta_nom[1],
+            "dsigma_x": self.dsigma[0], "dsigma_y": self.dsigma[1],
+            "dzeta_x": self.dzeta[0], "dzeta_y": self.dzeta[1],
+            "s_apex": self.s_apex, "d": self.lateral_offset, "key_tol": self.keyframe_tol,
+        }  # fmt: skip
 
     def manifold(self, x: Any) -> tuple[Any, Any, Any, Any]:
         """(sigma_x, zeta_x, sigma_y, zeta_y) of a state."""

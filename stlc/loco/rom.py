@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 
 from stlc.errors import DataError
-from stlc.loco._array import components, length, math, stack
+from stlc.loco._array import components, is_casadi, length, math, stack
 
 #: Names of the 12 ROM output signals y = [x; u], in column order.
 Y_NAMES: tuple[str, ...] = (
@@ -229,7 +229,10 @@ def mirror(x: Any) -> Any:
 
 def swing_profile(phase: Any) -> Any:
     """Swing-foot height as a fraction of ``swing_height`` at step phase in [0, 1]:
-    sin^2(pi phase), zero with zero vertical speed at lift-off and touchdown."""
+    sin^2(pi phase), zero with zero vertical speed at lift-off and touchdown (numpy or
+    CasADi: the MPC pins its swing height to it)."""
+    if is_casadi(phase):
+        return math(phase).sin(_pymath.pi * phase) ** 2
     return np.sin(np.pi * np.asarray(phase, dtype=float)) ** 2
 
 

@@ -1,0 +1,309 @@
+"""The STL-MPC of Walking-by-Logic (paper eq. 4-9) on the ROM, with either backend.
+
+Over the rest of the current step and N further steps (S = N + 1 segments of K knots, the
+plan layout of :mod:`stlc.loco.plan`) it solves::
+
+    min_{X, U, T}  w sum_i ||u_i||^2 - rho(phi, y)                              (4)
+    s.t.  x^j_{k+1} = taylor_step(x^j_k, u^j_k, T^j)      within each segment    (5)
+          x^{j+1}_0 = reset(x^j_K)                        at each touchdown      (6)
+          g(x_i) >= eps                                   every knot (optional)  (7)
+          T_min <= T^j <= T_max  (T^0: the remainder, see :func:`first_step_bounds`)  (8)
+          x^0_0 = measured state;  p_sw,z = 0 at every touchdown (the guard)     (9)
+
+and pins the swing-foot height to ``swing_height * swing_profile(phase)`` at every other knot
+(the ROM has no ground; the same profile as the ALIP baseline, so the two differ only where
+they decide). phi is a spec of ``specs/loco.stl`` / ``specs/stones.stl`` (default ``mpc``:
+phi_loco within the legs' reach), bound once with the numbers of :class:`GaitParams`,
+:class:`~stlc.loco.riemannian.Margins` and the stones: the backends see nothing of locomotion.
+
+Backends (the modules :mod:`stlc.loco.mpc_smooth` and :mod:`stlc.loco.mpc_mip`):
+
+- ``"smooth"``: IPOPT on the smooth robustness rho~ (``stlc.compile_smooth``), T free. The NLP
+  is built once per stance leg of segment 0 and re-solved with the measured state, the elapsed
+  time and the stance foot's world position as parameters, warm-started from the shifted
+  previous plan (and its multipliers).
+- ``"mip"``: the exact robustness as a mixed-integer linear program (``stlc.compile_mip``),
+  T fixed (see that module), the nonlinear predicates (sigma, zeta, reach) and the collision
+  function linearised at the shifted previous plan.
+
+Every plan is checked by the exact monitor: ``rho_check`` is the robustness of the same bound
+formula on the plan's signals (:meth:`LocoPlan.signals`). A solve that fails returns the
+shifted previous plan with ``status="fallback"`` (or the ALIP plan when there is none); an
+unrecoverable state gives the least-violating plan (rho < 0), never an exception.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import math
+import time
+from collections.abc import Callable, Mapping
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from stlc.errors import DataError
+from stlc.formula import Formula
+from stlc.loco.alip import AlipPlanner
+from stlc.loco.plan import LocoPlan
+from stlc.loco.riemannian import Margins, RiemannianBox
+from stlc.loco.rom import N_STATE, GaitParams, Stance, mirror, reset, taylor_step
+from stlc.loco.stones import Stones
+
+#: The locomotion specs (stones.stl includes loco.stl, so one file has every name).
+SPEC_FILE = Path(__file__).resolve().parents[1] / "specs" / "stones.stl"
+
+#: Backend name -> module with a ``Backend(mpc, stance)`` class (see :class:`StlMpc`).
+BACKENDS = {"smooth": "stlc.loco.mpc_smooth", "mip": "stlc.loco.mpc_mip"}
+
+#: Unit of the reach predicate (m): (reach - |p_com|) / REACH_MARGIN near the bound, so it is
+#: ~4 on the nominal gait and only binds within a few centimetres of the legs' reach.
+REACH_MARGIN = 0.1
+
+#: The collision threshold eps of constraint (7) (m), the paper's value.
+COLLISION_EPS = 0.03
+
+_FLIP_U = np.array([1.0, -1.0, 1.0])
+
+
+@cache
+def load_specs() -> Any:
+    """The parsed ``specs/stones.stl`` (with loco.stl), read once."""
+    from stlc.lang import load
+
+    return load(SPEC_FILE)
+
+
+def spec_params(
+    gait: GaitParams,
+    box: RiemannianBox,
+    n_steps: int,
+    stones: Stones | None = None,
+    reach_margin: float = REACH_MARGIN,
+) -> dict[str, Any]:
+    """The parameter values of the locomotion specs for a gait, a region and a horizon."""
+    params: dict[str, Any] = {"N": n_steps, "K": gait.knots, "reach": gait.reach,
+                              "reach_margin": reach_margin, **box.spec_params()}  # fmt: skip
+    if stones is not None:
+        params.update(stones.spec_params())
+    return params
+
+
+def bind_spec(
+    name: str,
+    gait: GaitParams,
+    box: RiemannianBox,
+    n_steps: int,
+    stones: Stones | None = None,
+    reach_margin: float = REACH_MARGIN,
+) -> Formula:
+    """The spec ``name`` of the locomotion specs bound for this gait, region and horizon."""
+    return load_specs().formula(name, **spec_params(gait, box, n_steps, stones, reach_margin))
+
+
+def first_step_bounds(elapsed: float, gait: GaitParams, bounds: tuple[float, float]) -> tuple[
+        float, float]:  # fmt: skip
+    """Bounds on T^0, the remaining time of the current step, after ``elapsed`` seconds.
+
+    The step must last between T_min and T_max in all: T^0 in [T_min - elapsed, T_max -
+    elapsed], and at least half a nominal knot (a touchdown cannot be planned for now). A step
+    already longer than T_max may still end within half a knot.
+    """
+    floor = gait.dt_nom / 2
+    lo, hi = max(bounds[0] - elapsed, floor), max(bounds[1] - elapsed, floor)
+    return lo, hi
+
+
+def rollout(x: np.ndarray, u: np.ndarray, T: np.ndarray, gait: GaitParams) -> np.ndarray:
+    """(S, K+1, 9) knot states of the MPC's model (Taylor knots, resets) from ``x`` under the
+    inputs ``u`` (S, K, 3) and durations ``T``: a guess that satisfies eq. 5-6 exactly."""
+    S, K = u.shape[0], u.shape[1]
+    xs = np.empty((S, K + 1, N_STATE))
+    for j in range(S):
+        xs[j, 0] = x if j == 0 else reset(xs[j - 1, K])
+        for k in range(K):
+            xs[j, k + 1] = taylor_step(xs[j, k], u[j, k], T[j], gait)
+    return xs
+
+
+def shift_plan(
+    prev: LocoPlan, x: np.ndarray, stance: Stance, elapsed: float,
+    bounds0: tuple[float, float], gait: GaitParams,
+) -> LocoPlan | None:  # fmt: skip
+    """The previous plan moved to the present: the warm start of a re-solve and the fallback.
+
+    Within the same step, segment 0 is resampled from ``elapsed`` on (states linearly in
+    time; the swing velocities follow from the resampled positions); after a touchdown the
+    segments move up by one and the last one repeats the previous last step mirrored to the
+    other leg (one period of the gait later). The states are then rolled out from the measured
+    state under the shifted inputs (:func:`rollout`), so the guess is dynamically feasible. None when
+    the previous plan does not reach the present (another stance leg, or time ran back).
+    """
+    K, S = prev.knots, prev.n_segments
+    xs, us, Ts = prev.x.copy(), prev.u.copy(), prev.T.copy()
+    origin = prev.origin.copy()
+    if stance is prev.stance[0] and elapsed >= prev.elapsed - 1e-9:
+        tau = elapsed - prev.elapsed
+    elif S > 1 and stance is prev.stance[1]:
+        tau = elapsed
+        origin = origin + prev.footholds[1]
+        xs = np.concatenate([xs[1:], mirror(xs[-1])[None]])
+        us = np.concatenate([us[1:], (us[-1] * _FLIP_U)[None]])
+        Ts = np.append(Ts[1:], Ts[-1])
+    else:
+        return None
+    T_old = Ts[0]
+    T_new = float(np.clip(T_old - tau, *bounds0))
+    t_old = np.arange(K + 1) * T_old / K
+    t_new = tau + np.arange(K + 1) * T_new / K
+    seg = np.stack([np.interp(t_new, t_old, xs[0, :, i]) for i in range(N_STATE)], axis=1)
+    seg[0] = x
+    seg[K, 8] = 0.0
+    us[0] = np.diff(seg[:, 6:9], axis=0) / (T_new / K)
+    Ts[0] = T_new
+    xs = rollout(x, us, Ts, gait)
+    legs = (stance, *prev.stance[1:]) if stance is prev.stance[0] else (
+        stance, *prev.stance[2:], prev.stance[-1].other)
+    return dataclasses.replace(prev, x=xs, u=us, T=Ts, stance=legs, elapsed=elapsed,
+                               origin=origin, status="shifted", rho=None, rho_check=None,
+                               solve_time=None, message="")  # fmt: skip
+
+
+class StlMpc:
+    """The STL-MPC planner (see the module docstring); a :class:`~stlc.loco.plan.Planner`.
+
+    ``spec`` names a spec of the locomotion specs (default ``"mpc"``, or ``"mpc_stones"`` when
+    ``stones`` are given); ``N`` steps after the current one, ``knots`` per step (default
+    ``gait.knots``), ``w`` the input weight of eq. 4, ``T_bounds`` (T_min, T_max) (default the
+    gait's). ``collision`` is any function g(x) -> vector of distances (CasADi-callable on a
+    9-vector state of a LEFT-stance step; right-stance knots are mirrored first) constrained
+    to g >= ``eps`` at every knot. ``k`` and ``method`` set the smooth robustness;
+    ``options`` go to the backend (smooth: IPOPT options; mip: see :mod:`stlc.loco.mpc_mip`).
+    """
+
+    def __init__(
+        self,
+        spec: str | None = None,
+        backend: str = "smooth",
+        N: int = 2,
+        knots: int | None = None,
+        w: float = 0.01,
+        T_bounds: tuple[float, float] | None = None,
+        collision: Callable[[Any], Any] | None = None,
+        eps: float = COLLISION_EPS,
+        gait: GaitParams | None = None,
+        margins: Margins | None = None,
+        stones: Stones | None = None,
+        k: float = 20.0,
+        method: str = "lse",
+        reach_margin: float = REACH_MARGIN,
+        options: Mapping[str, Any] | None = None,
+        name: str | None = None,
+    ) -> None:
+        if backend not in BACKENDS:
+            raise DataError(f"unknown MPC backend {backend!r}; choose one of "
+                            f"{', '.join(BACKENDS)}")  # fmt: skip
+        if int(N) != N or N < 1:
+            raise DataError(f"StlMpc: N must be an integer >= 1, got {N}")
+        gait = gait or GaitParams()
+        if knots is not None and knots != gait.knots:
+            gait = dataclasses.replace(gait, knots=int(knots))
+        self.gait, self.N, self.w = gait, int(N), float(w)
+        self.T_bounds = (gait.T_min, gait.T_max) if T_bounds is None else tuple(
+            float(b) for b in T_bounds)  # fmt: skip
+        if not 0 < self.T_bounds[0] <= self.T_bounds[1]:
+            raise DataError(f"StlMpc: T_bounds must satisfy 0 < T_min <= T_max, got "
+                            f"{self.T_bounds}")  # fmt: skip
+        self.box = RiemannianBox.of(gait, margins)
+        self.stones = stones
+        self.spec = spec or ("mpc_stones" if stones is not None else "mpc")
+        self.formula = bind_spec(self.spec, gait, self.box, self.N, stones, reach_margin)
+        self.collision, self.eps = collision, float(eps)
+        self.k, self.method = float(k), method
+        self.backend = backend
+        self.options = dict(options or {})
+        self.name = name or f"{backend}-mpc"
+        self._module = importlib.import_module(BACKENDS[backend])
+        self._problems: dict[Stance, Any] = {}
+        self._prev: LocoPlan | None = None
+
+    # ------------------------------------------------------------------ Planner
+    def reset(self) -> None:
+        """Forget the previous plan (the warm start) before a new episode."""
+        self._prev = None
+
+    def solve(
+        self, x: np.ndarray, stance: Stance, elapsed: float, foot: np.ndarray | None = None
+    ) -> LocoPlan:
+        """Plan from the ROM state ``x`` (stance frame), the stance leg and the time elapsed
+        since its touchdown; ``foot`` is the stance foot's world position (only specs over
+        world positions, the stones, read it; default the origin)."""
+        x = np.asarray(x, dtype=float).reshape(-1)
+        if x.shape != (N_STATE,) or not np.all(np.isfinite(x)):
+            raise DataError(f"StlMpc.solve: the state must be {N_STATE} finite numbers, got {x}")
+        if not (math.isfinite(elapsed) and elapsed >= 0):
+            raise DataError(f"StlMpc.solve: elapsed must be a time >= 0, got {elapsed}")
+        origin = np.zeros(3) if foot is None else np.asarray(foot, dtype=float).reshape(-1)
+        if origin.size == 2:
+            origin = np.append(origin, 0.0)
+        bounds0 = first_step_bounds(elapsed, self.gait, self.T_bounds)
+        start = time.perf_counter()
+        guess = self._guess(x, stance, elapsed, origin, bounds0)
+        problem = self._problems.get(stance)
+        if problem is None:
+            problem = self._problems[stance] = self._module.Backend(self, stance)
+        prev = self._prev
+        continuing = (prev is not None and prev.ok and prev.stance[0] is stance
+                      and elapsed > prev.elapsed)  # fmt: skip
+        result = problem.solve(x, elapsed, origin, guess, bounds0, continuing)
+        if result.plan is None:
+            plan = dataclasses.replace(guess, status="fallback", planner=self.name,
+                                       message=result.message)  # fmt: skip
+        else:
+            plan = dataclasses.replace(result.plan, planner=self.name, elapsed=elapsed,
+                                       origin=origin, stance=guess.stance)  # fmt: skip
+        plan = dataclasses.replace(plan, rho_check=self.check(plan),
+                                   solve_time=time.perf_counter() - start)  # fmt: skip
+        self._prev = plan
+        return plan
+
+    # ------------------------------------------------------------------ helpers
+    def check(self, plan: LocoPlan) -> float:
+        """The exact monitor's robustness of the MPC's bound formula on ``plan``."""
+        return float(self.formula.robustness(plan.signals()))
+
+    def legs(self, stance: Stance) -> tuple[Stance, ...]:
+        """Stance leg of each segment when segment 0 is ``stance``."""
+        out = [stance]
+        for _ in range(self.N):
+            out.append(out[-1].other)
+        return tuple(out)
+
+    def _guess(self, x: np.ndarray, stance: Stance, elapsed: float, origin: np.ndarray,
+               bounds0: tuple[float, float]) -> LocoPlan:  # fmt: skip
+        """The shifted previous plan, or (first solve, lost track) the ALIP plan."""
+        if self._prev is not None:
+            shifted = shift_plan(self._prev, x, stance, elapsed, bounds0, self.gait)
+            if shifted is not None:
+                return dataclasses.replace(shifted, origin=origin)
+        return self.alip_guess(x, stance, elapsed, origin, bounds0)
+
+    def alip_guess(self, x: np.ndarray, stance: Stance, elapsed: float, origin: np.ndarray,
+                   bounds0: tuple[float, float]) -> LocoPlan:  # fmt: skip
+        """The ALIP baseline's plan from this state (its remaining time clipped into the
+        bounds of T^0): the initial guess when there is no previous plan."""
+        g = self.gait
+        t_rem = float(np.clip(g.T_nom - elapsed, *bounds0))
+        T_nom = float(np.clip(g.T_nom, *self.T_bounds))
+        alip_gait = dataclasses.replace(g, T_nom=elapsed + t_rem, T_min=min(g.T_min, T_nom),
+                                        T_max=max(g.T_max, elapsed + t_rem))  # fmt: skip
+        first = AlipPlanner(alip_gait, n_steps=0).solve(x, stance, elapsed)
+        rest = AlipPlanner(dataclasses.replace(g, T_nom=T_nom), n_steps=self.N - 1).solve(
+            reset(first.x[0, -1]), stance.other, 0.0)
+        u, T = np.concatenate([first.u, rest.u]), np.concatenate([first.T, rest.T])
+        return LocoPlan(x=rollout(x, u, T, g), u=u, T=T, stance=self.legs(stance),
+                        elapsed=elapsed, planner=self.name, status="alip",
+                        origin=origin)  # fmt: skip

@@ -1,0 +1,175 @@
+"""The smooth STL-MPC backend: eq. 4-9 as one CasADi NLP solved by IPOPT, T free.
+
+Decision variables: every knot state x^j_k (k = 0..K, j = 0..N), every input u^j_k and the
+step durations T^j. Constraints: the initial state, the Taylor dynamics (eq. 5, bilinear in
+T), the reset maps (eq. 6), the guard and the swing-height profile (eq. 9 and the module
+docstring of :mod:`stlc.loco.mpc`), the collision function (eq. 7) when given, the duration
+bounds (eq. 8, as variable bounds). Objective: w sum ||u||^2 - rho~, with rho~ the smooth
+robustness of the MPC's bound formula (``stlc.compile_smooth``) on the knot signal.
+
+The NLP is built once per stance leg of segment 0 (the stance pattern fixes the ``side``
+signal and which knots the collision function sees mirrored); the measured state, the elapsed
+time of the step and the stance foot's world position are its parameters. Each solve starts
+from the shifted previous plan and, when the previous solve used the same NLP, from its
+multipliers.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from stlc.loco.plan import LocoPlan
+from stlc.loco.rom import (
+    N_INPUT,
+    N_STATE,
+    Y_NAMES,
+    Stance,
+    mirror,
+    reset,
+    swing_profile,
+    taylor_step,
+)
+
+#: IPOPT options tuned for the re-solves (docs/locomotion-mpc.md gives the measurements).
+IPOPT_OPTIONS: dict[str, Any] = {
+    "print_level": 0,
+    "sb": "yes",
+    "max_iter": 200,
+    "tol": 1e-5,
+    "acceptable_tol": 1e-3,
+    "acceptable_iter": 5,
+    "mu_strategy": "adaptive",
+    "warm_start_init_point": "yes",
+    "warm_start_bound_push": 1e-6,
+    "warm_start_mult_bound_push": 1e-6,
+    "mu_init": 1e-4,
+}
+
+#: IPOPT statuses whose point is kept (the rest fall back to the shifted previous plan).
+_KEEP = {"Solve_Succeeded": "optimal", "Solved_To_Acceptable_Level": "feasible"}
+
+
+@dataclass
+class Result:
+    """What a backend returns: the plan (None if the solve failed) and the solver's words."""
+
+    plan: LocoPlan | None
+    message: str
+
+
+class Backend:
+    """The NLP for one stance leg of segment 0 (see the module docstring)."""
+
+    def __init__(self, mpc: Any, stance: Stance) -> None:
+        from stlc.backends.smooth import compile_smooth
+
+        start = time.perf_counter()
+        g, K, S = mpc.gait, mpc.gait.knots, mpc.N + 1
+        self.K, self.S = K, S
+        self.T_bounds = mpc.T_bounds
+        self.legs = mpc.legs(stance)
+        X = ca.SX.sym("x", N_STATE, S * (K + 1))
+        U = ca.SX.sym("u", N_INPUT, S * K)
+        T = ca.SX.sym("T", S)
+        x0, elapsed, origin = ca.SX.sym("x0", N_STATE), ca.SX.sym("elapsed"), ca.SX.sym("o", 2)
+
+        def xk(j: int, k: int) -> ca.SX:
+            return X[:, j * (K + 1) + k]
+
+        def uk(j: int, k: int) -> ca.SX:
+            return U[:, j * K + k]
+
+        eq = [xk(0, 0) - x0]
+        for j in range(S):
+            if j > 0:
+                eq.append(xk(j, 0) - reset(xk(j - 1, K)))
+            for k in range(K):
+                eq.append(xk(j, k + 1) - taylor_step(xk(j, k), uk(j, k), T[j], g))
+            for k in range(1, K + 1):
+                phase = (elapsed + k * T[0] / K) / (elapsed + T[0]) if j == 0 else k / K
+                eq.append(xk(j, k)[8] - g.swing_height * swing_profile(phase))
+        ineq = []
+        if mpc.collision is not None:
+            for j in range(S):
+                for k in range(K + 1):
+                    state = xk(j, k) if self.legs[j] is Stance.LEFT else mirror(xk(j, k))
+                    ineq.append(ca.vec(mpc.collision(state)) - mpc.eps)
+        # the knot signal of LocoPlan.y(): rows j K + k (k < K), then the final state
+        cols = [xk(j, k) for j in range(S) for k in range(K)] + [xk(S - 1, K)]
+        ins = [uk(j, k) for j in range(S) for k in range(K)] + [ca.SX.zeros(N_INPUT)]
+        Y = ca.horzcat(*[ca.vertcat(c, i) for c, i in zip(cols, ins, strict=True)]).T
+        signals = {name: Y[:, i] for i, name in enumerate(Y_NAMES)}
+        seg = np.append(np.repeat(np.arange(S), K), S - 1)
+        signals["side"] = np.array([self.legs[j].sign for j in seg], dtype=float)
+        feet = [origin]
+        for j in range(S - 1):
+            feet.append(feet[-1] + xk(j, K)[6:8])
+        signals["foot_x"] = ca.vertcat(*[feet[j][0] for j in seg])
+        signals["foot_y"] = ca.vertcat(*[feet[j][1] for j in seg])
+        used = {s: signals[s] for s in mpc.formula.signals if s in signals}
+        t = time.perf_counter()
+        rho = compile_smooth(mpc.formula, used, method=mpc.method, k=mpc.k)
+        self.compile_time = time.perf_counter() - t
+        rho = ca.SX(rho)
+        w = ca.vertcat(ca.vec(X), ca.vec(U), T)
+        p = ca.vertcat(x0, elapsed, origin)
+        G = ca.vertcat(*eq, *ineq)
+        n_eq = sum(e.numel() for e in eq)
+        self.lbg = np.concatenate([np.zeros(n_eq), np.zeros(G.numel() - n_eq)])
+        self.ubg = np.concatenate([np.zeros(n_eq), np.full(G.numel() - n_eq, np.inf)])
+        self.n_w = w.numel()
+        objective = mpc.w * ca.sumsqr(U) - rho
+        ipopt = {**IPOPT_OPTIONS, **mpc.options}
+        self.solver = ca.nlpsol("stl_mpc", "ipopt", {"x": w, "p": p, "f": objective, "g": G}, {
+            "print_time": False, "error_on_fail": False,
+            **{f"ipopt.{key}": value for key, value in ipopt.items()},
+        })  # fmt: skip
+        self.rho_fn = ca.Function("rho", [w, p], [rho])
+        self.sizes = {"variables": int(w.numel()), "constraints": int(G.numel()),
+                      "rho_nodes": int(ca.n_nodes(rho))}  # fmt: skip
+        self._lam: tuple[np.ndarray, np.ndarray] | None = None
+        self.build_time = time.perf_counter() - start
+
+    def _pack(self, plan: LocoPlan) -> np.ndarray:
+        return np.concatenate([plan.x.reshape(-1), plan.u.reshape(-1), plan.T])
+
+    def _unpack(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        K, S = self.K, self.S
+        nx, nu = S * (K + 1) * N_STATE, S * K * N_INPUT
+        return (w[:nx].reshape(S, K + 1, N_STATE), w[nx:nx + nu].reshape(S, K, N_INPUT),
+                w[nx + nu:])  # fmt: skip
+
+    def solve(self, x: np.ndarray, elapsed: float, origin: np.ndarray, guess: LocoPlan,
+              bounds0: tuple[float, float], continuing: bool) -> Result:  # fmt: skip
+        """Solve from the measured state; ``guess`` is the shifted previous plan (or ALIP's);
+        ``continuing``: the previous solve was this NLP's, earlier in the same step (its
+        multipliers then warm-start this one)."""
+        S = self.S
+        lbx = np.full(self.n_w, -np.inf)
+        ubx = np.full(self.n_w, np.inf)
+        lbx[-S:] = [bounds0[0]] + [self.T_bounds[0]] * (S - 1)
+        ubx[-S:] = [bounds0[1]] + [self.T_bounds[1]] * (S - 1)
+        args = {"x0": np.clip(self._pack(guess), lbx, ubx), "p": np.concatenate([x, [elapsed],
+                origin[:2]]), "lbx": lbx, "ubx": ubx, "lbg": self.lbg, "ubg": self.ubg}  # fmt: skip
+        if continuing and self._lam is not None:
+            args["lam_x0"], args["lam_g0"] = self._lam
+        sol = self.solver(**args)
+        stats = self.solver.stats()
+        status = str(stats.get("return_status", "unknown"))
+        iters = int(stats.get("iter_count", 0))
+        message = f"IPOPT: {status} after {iters} iterations"
+        w = np.asarray(sol["x"], dtype=float).reshape(-1)
+        if status not in _KEEP or not np.all(np.isfinite(w)):
+            self._lam = None
+            return Result(None, message)
+        self._lam = (np.asarray(sol["lam_x"]).reshape(-1), np.asarray(sol["lam_g"]).reshape(-1))
+        xs, us, Ts = self._unpack(w)
+        rho = float(self.rho_fn(w, args["p"]))
+        plan = LocoPlan(x=xs, u=us, T=Ts, stance=self.legs, status=_KEEP[status],
+                        message=message, rho=rho)  # fmt: skip
+        return Result(plan, message)

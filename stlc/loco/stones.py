@@ -1,0 +1,100 @@
+"""Stepping stones (paper Sec. V-C): rectangles on the ground that every foothold must be on.
+
+A stone is a rectangle with centre (x, y), yaw and half-sizes (hx, hy) along its own axes, in
+the world frame of the ROM loop (x forward, y left). :class:`Stones` holds a set of them, gives
+the parameters of ``specs/stones.stl`` and tests points independently of the monitor;
+:meth:`Stones.scenario` makes the seeded scenario of the paper's Fig. 7a: one stone per
+nominal foothold, with random offsets and yaw.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from stlc.errors import DataError
+from stlc.loco.rom import GaitParams, NominalGait
+
+
+@dataclass(frozen=True)
+class Stones:
+    """Rectangular stones: arrays (O,) of centres, yaw (rad) and half-sizes (m)."""
+
+    x: np.ndarray
+    y: np.ndarray
+    yaw: np.ndarray
+    hx: np.ndarray
+    hy: np.ndarray
+
+    def __post_init__(self) -> None:
+        arrays = [np.atleast_1d(np.asarray(getattr(self, f), dtype=float))
+                  for f in ("x", "y", "yaw", "hx", "hy")]  # fmt: skip
+        if len({a.shape for a in arrays}) != 1 or arrays[0].ndim != 1 or arrays[0].size == 0:
+            raise DataError(f"Stones: x, y, yaw, hx, hy must be equal-length vectors, got "
+                            f"shapes {[a.shape for a in arrays]}")  # fmt: skip
+        if not all(np.all(np.isfinite(a)) for a in arrays):
+            raise DataError("Stones: values must be finite")
+        if np.any(arrays[3] <= 0) or np.any(arrays[4] <= 0):
+            raise DataError("Stones: half-sizes must be positive")
+        for f, a in zip(("x", "y", "yaw", "hx", "hy"), arrays, strict=True):
+            object.__setattr__(self, f, a)
+
+    def __len__(self) -> int:
+        return self.x.size
+
+    def spec_params(self) -> dict[str, np.ndarray]:
+        """The array parameters of ``specs/stones.stl``."""
+        return {"stone_x": self.x, "stone_y": self.y, "stone_yaw": self.yaw,
+                "stone_hx": self.hx, "stone_hy": self.hy}  # fmt: skip
+
+    def local(self, points: np.ndarray) -> np.ndarray:
+        """(..., O, 2) coordinates of world points (..., 2) in each stone's own axes."""
+        p = np.asarray(points, dtype=float)[..., None, :2]
+        dx, dy = p[..., 0] - self.x, p[..., 1] - self.y
+        c, s = np.cos(self.yaw), np.sin(self.yaw)
+        return np.stack([c * dx + s * dy, c * dy - s * dx], axis=-1)
+
+    def margin(self, points: np.ndarray) -> np.ndarray:
+        """(...,) largest normalised distance to the edges over the stones: > 0 on a stone
+        (1 at a centre), the same quantity as phi_stone's robustness (a second computation,
+        for tests)."""
+        loc = self.local(points)
+        r = np.minimum(1 - np.abs(loc[..., 0]) / self.hx, 1 - np.abs(loc[..., 1]) / self.hy)
+        return r.max(axis=-1)
+
+    def corners(self) -> np.ndarray:
+        """(O, 5, 2) closed outline of each stone (for plots)."""
+        sx = np.array([1, -1, -1, 1, 1])
+        sy = np.array([1, 1, -1, -1, 1])
+        lx, ly = sx[None] * self.hx[:, None], sy[None] * self.hy[:, None]
+        c, s = np.cos(self.yaw)[:, None], np.sin(self.yaw)[:, None]
+        return np.stack([self.x[:, None] + c * lx - s * ly, self.y[:, None] + s * lx + c * ly],
+                        axis=-1)  # fmt: skip
+
+    @classmethod
+    def scenario(
+        cls,
+        seed: int,
+        n: int = 10,
+        gait: GaitParams | None = None,
+        start: tuple[float, float] = (0.0, -0.15),
+        size: tuple[float, float] = (0.1, 0.08),
+        offset: float = 0.04,
+        yaw: float = 0.5,
+    ) -> Stones:
+        """One stone under each of the next ``n`` nominal footholds after the stance foot at
+        ``start`` (world, a right foot: the first stone is for the left foot), each moved by a
+        uniform random offset of up to ``offset`` (m) per axis and turned by up to ``yaw``
+        (rad); ``size`` = (hx, hy) half-sizes. The stance foot's own stone comes first."""
+        g = gait or GaitParams()
+        rng = np.random.default_rng(seed)
+        L, W = NominalGait.of(g).step_length, g.step_width
+        j = np.arange(n + 1)
+        x = start[0] + j * L
+        y = start[1] + np.where(j % 2 == 1, W, 0.0)
+        dx, dy = rng.uniform(-offset, offset, (2, n + 1))
+        dx[0] = dy[0] = 0.0
+        turn = rng.uniform(-yaw, yaw, n + 1)
+        turn[0] = 0.0
+        return cls(x + dx, y + dy, turn, np.full(n + 1, size[0]), np.full(n + 1, size[1]))
