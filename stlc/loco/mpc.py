@@ -139,8 +139,9 @@ def shift_plan(
     time; the swing velocities follow from the resampled positions); after a touchdown the
     segments move up by one and the last one repeats the previous last step mirrored to the
     other leg (one period of the gait later). The states are then rolled out from the measured
-    state under the shifted inputs (:func:`rollout`), so the guess is dynamically feasible. None when
-    the previous plan does not reach the present (another stance leg, or time ran back).
+    state under the shifted inputs (:func:`rollout`), so the guess is dynamically feasible.
+    None when the previous plan does not reach the present (another stance leg, or time ran
+    back).
     """
     K, S = prev.knots, prev.n_segments
     xs, us, Ts = prev.x.copy(), prev.u.copy(), prev.T.copy()
@@ -197,7 +198,7 @@ class StlMpc:
         gait: GaitParams | None = None,
         margins: Margins | None = None,
         stones: Stones | None = None,
-        k: float = 20.0,
+        k: float = 10.0,
         method: str = "lse",
         reach_margin: float = REACH_MARGIN,
         options: Mapping[str, Any] | None = None,
@@ -251,16 +252,16 @@ class StlMpc:
             origin = np.append(origin, 0.0)
         bounds0 = first_step_bounds(elapsed, self.gait, self.T_bounds)
         start = time.perf_counter()
-        guess = self._guess(x, stance, elapsed, origin, bounds0)
+        guess, shifted = self._guesses(x, stance, elapsed, origin, bounds0)
         problem = self._problems.get(stance)
         if problem is None:
             problem = self._problems[stance] = self._module.Backend(self, stance)
         prev = self._prev
-        continuing = (prev is not None and prev.ok and prev.stance[0] is stance
-                      and elapsed > prev.elapsed)  # fmt: skip
+        continuing = (guess is shifted and prev is not None and prev.ok
+                      and prev.stance[0] is stance and elapsed > prev.elapsed)  # fmt: skip
         result = problem.solve(x, elapsed, origin, guess, bounds0, continuing)
         if result.plan is None:
-            plan = dataclasses.replace(guess, status="fallback", planner=self.name,
+            plan = dataclasses.replace(shifted or guess, status="fallback", planner=self.name,
                                        message=result.message)  # fmt: skip
         else:
             plan = dataclasses.replace(result.plan, planner=self.name, elapsed=elapsed,
@@ -282,14 +283,23 @@ class StlMpc:
             out.append(out[-1].other)
         return tuple(out)
 
-    def _guess(self, x: np.ndarray, stance: Stance, elapsed: float, origin: np.ndarray,
-               bounds0: tuple[float, float]) -> LocoPlan:  # fmt: skip
-        """The shifted previous plan, or (first solve, lost track) the ALIP plan."""
+    def _guesses(self, x: np.ndarray, stance: Stance, elapsed: float, origin: np.ndarray,
+                 bounds0: tuple[float, float]) -> tuple[LocoPlan, LocoPlan | None]:  # fmt: skip
+        """(warm start, shifted previous plan or None).
+
+        The warm start is the better, by the exact robustness, of the shifted previous plan and
+        the ALIP baseline's plan from the measured state: after a push the shifted plan may
+        lie in the basin of a poor local optimum that the dead-beat ALIP plan avoids.
+        """
+        alip = self.alip_guess(x, stance, elapsed, origin, bounds0)
+        shifted = None
         if self._prev is not None:
             shifted = shift_plan(self._prev, x, stance, elapsed, bounds0, self.gait)
-            if shifted is not None:
-                return dataclasses.replace(shifted, origin=origin)
-        return self.alip_guess(x, stance, elapsed, origin, bounds0)
+        if shifted is None:
+            return alip, None
+        shifted = dataclasses.replace(shifted, origin=origin)
+        better = shifted if self.check(shifted) >= self.check(alip) else alip
+        return better, shifted
 
     def alip_guess(self, x: np.ndarray, stance: Stance, elapsed: float, origin: np.ndarray,
                    bounds0: tuple[float, float]) -> LocoPlan:  # fmt: skip

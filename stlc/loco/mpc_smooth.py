@@ -48,6 +48,10 @@ IPOPT_OPTIONS: dict[str, Any] = {
     "warm_start_bound_push": 1e-6,
     "warm_start_mult_bound_push": 1e-6,
     "mu_init": 1e-4,
+    # MUMPS' own scaling declares the KKT matrix singular far from the region, where the
+    # smooth max over knots has curvature ~ -k |grad|^2 ~ -1e4: the solve then stalls.
+    "mumps_permuting_scaling": 0,
+    "mumps_scaling": 0,
 }
 
 #: IPOPT statuses whose point is kept (the rest fall back to the shifted previous plan).
