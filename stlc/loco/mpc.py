@@ -39,6 +39,7 @@ import importlib
 import math
 import time
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 from typing import Any
@@ -67,6 +68,15 @@ REACH_MARGIN = 0.1
 COLLISION_EPS = 0.03
 
 _FLIP_U = np.array([1.0, -1.0, 1.0])
+
+
+@dataclass
+class Result:
+    """What a backend's ``solve`` returns: the plan (None if the solve failed: the MPC then
+    falls back) and the solver's words."""
+
+    plan: LocoPlan | None
+    message: str
 
 
 @cache

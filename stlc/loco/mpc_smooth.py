@@ -17,12 +17,12 @@ multipliers.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
+from stlc.loco.mpc import Result
 from stlc.loco.plan import LocoPlan
 from stlc.loco.rom import (
     N_INPUT,
@@ -56,14 +56,6 @@ IPOPT_OPTIONS: dict[str, Any] = {
 
 #: IPOPT statuses whose point is kept (the rest fall back to the shifted previous plan).
 _KEEP = {"Solve_Succeeded": "optimal", "Solved_To_Acceptable_Level": "feasible"}
-
-
-@dataclass
-class Result:
-    """What a backend returns: the plan (None if the solve failed) and the solver's words."""
-
-    plan: LocoPlan | None
-    message: str
 
 
 class Backend:
