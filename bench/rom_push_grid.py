@@ -6,7 +6,7 @@ to a resumable CSV, writes the polar plot, and prints per planner how many pushe
 (and the ratio to the first planner of the run) and the largest recovered force per direction
 and phase.
 
-    python bench/rom_push_grid.py --planner alip --out out/rom_push
+    python bench/rom_push_grid.py --planner alip --planner smooth-mpc --out out/rom_push
 
 (from a source checkout without an install: prefix PYTHONPATH=.)
 """
@@ -15,15 +15,21 @@ from __future__ import annotations
 
 import argparse
 import time
+from functools import partial
 from pathlib import Path
 
 from stlc.loco.alip import AlipPlanner
+from stlc.loco.mpc import StlMpc
 from stlc.loco.plots import plot_push_grid
 from stlc.loco.push import PAPER_GRID
 from stlc.loco.romsim import max_recovered, run_grid
 
-#: Planner name -> picklable factory. The STL-MPC planners join here.
-PLANNERS = {"alip": AlipPlanner}
+#: Planner name -> picklable factory (its ``name`` is the CSV's planner column).
+PLANNERS = {
+    "alip": AlipPlanner,
+    "smooth-mpc": partial(StlMpc, backend="smooth"),
+    "mip-mpc": partial(StlMpc, backend="mip"),
+}
 
 
 def main() -> None:

@@ -171,7 +171,10 @@ class AlipPlanner:
     def reset(self) -> None:
         """ALIP has no memory."""
 
-    def solve(self, x: np.ndarray, stance: Stance, elapsed: float) -> LocoPlan:
+    def solve(self, x: np.ndarray, stance: Stance, elapsed: float,
+              foot: np.ndarray | None = None) -> LocoPlan:  # fmt: skip
+        """The ALIP plan (``foot``, the stance foot's world position, only sets the plan's
+        origin: the law does not look at the world)."""
         start = time.perf_counter()
         g, K = self.gait, self.gait.knots
         t_rem = g.T_nom - elapsed
@@ -199,4 +202,5 @@ class AlipPlanner:
             x, stance = switch(seg[K], stance)
         return LocoPlan(x=np.stack(xs), u=np.stack(us), T=np.array(Ts), stance=tuple(legs),
                         elapsed=elapsed, planner=self.name, status="ok",
-                        solve_time=time.perf_counter() - start)
+                        solve_time=time.perf_counter() - start,
+                        origin=np.zeros(3) if foot is None else foot)  # fmt: skip

@@ -38,7 +38,7 @@ import dataclasses
 import importlib
 import math
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
@@ -63,6 +63,12 @@ BACKENDS = {"smooth": "stlc.loco.mpc_smooth", "mip": "stlc.loco.mpc_mip"}
 #: Unit of the reach predicate (m): (reach - |p_com|) / REACH_MARGIN near the bound, so it is
 #: ~4 on the nominal gait and only binds within a few centimetres of the legs' reach.
 REACH_MARGIN = 0.1
+
+#: The MPC's specs in priority order (see :class:`StlMpc`): every planned step's keyframe
+#: inside the region, else the paper's phi_loco (the last step's), both within the reach.
+DEFAULT_SPECS = ("mpc_each", "mpc")
+#: The same on stepping stones.
+STONE_SPECS = ("mpc_each_stones", "mpc_stones")
 
 #: The collision threshold eps of constraint (7) (m), the paper's value.
 COLLISION_EPS = 0.03
@@ -186,18 +192,22 @@ def shift_plan(
 class StlMpc:
     """The STL-MPC planner (see the module docstring); a :class:`~stlc.loco.plan.Planner`.
 
-    ``spec`` names a spec of the locomotion specs (default ``"mpc"``, or ``"mpc_stones"`` when
-    ``stones`` are given); ``N`` steps after the current one, ``knots`` per step (default
-    ``gait.knots``), ``w`` the input weight of eq. 4, ``T_bounds`` (T_min, T_max) (default the
-    gait's). ``collision`` is any function g(x) -> vector of distances (CasADi-callable on a
-    9-vector state of a LEFT-stance step; right-stance knots are mirrored first) constrained
-    to g >= ``eps`` at every knot. ``k`` and ``method`` set the smooth robustness;
-    ``options`` go to the backend (smooth: IPOPT options; mip: see :mod:`stlc.loco.mpc_mip`).
+    ``spec`` names a spec of the locomotion specs, or several in priority order (default
+    :data:`DEFAULT_SPECS`, or :data:`STONE_SPECS` when ``stones`` are given): each solve plans
+    for the first, and moves on to the next only when the plan for the current one does not
+    satisfy it (rho_check <= 0), so the plan is for the strongest spec that could be met, or
+    the least-violating plan of the last. ``N`` steps after the current one, ``knots`` per
+    step (default ``gait.knots``), ``w`` the input weight of eq. 4, ``T_bounds`` (T_min,
+    T_max) (default the gait's). ``collision`` is any function g(x) -> vector of distances
+    (CasADi-callable on a 9-vector state of a LEFT-stance step; right-stance knots are
+    mirrored first) constrained to g >= ``eps`` at every knot. ``k`` and ``method`` set the
+    smooth robustness; ``options`` go to the backend (smooth: IPOPT options; mip: see
+    :mod:`stlc.loco.mpc_mip`).
     """
 
     def __init__(
         self,
-        spec: str | None = None,
+        spec: str | Sequence[str] | None = None,
         backend: str = "smooth",
         N: int = 2,
         knots: int | None = None,
@@ -230,16 +240,26 @@ class StlMpc:
                             f"{self.T_bounds}")  # fmt: skip
         self.box = RiemannianBox.of(gait, margins)
         self.stones = stones
-        self.spec = spec or ("mpc_stones" if stones is not None else "mpc")
-        self.formula = bind_spec(self.spec, gait, self.box, self.N, stones, reach_margin)
+        if spec is None:
+            spec = STONE_SPECS if stones is not None else DEFAULT_SPECS
+        self.specs = (spec,) if isinstance(spec, str) else tuple(spec)
+        if not self.specs:
+            raise DataError("StlMpc: give at least one spec")
+        self.formulas = {name: bind_spec(name, gait, self.box, self.N, stones, reach_margin)
+                         for name in self.specs}  # fmt: skip
         self.collision, self.eps = collision, float(eps)
         self.k, self.method = float(k), method
         self.backend = backend
         self.options = dict(options or {})
         self.name = name or f"{backend}-mpc"
         self._module = importlib.import_module(BACKENDS[backend])
-        self._problems: dict[Stance, Any] = {}
+        self._problems: dict[tuple[str, Stance], Any] = {}
         self._prev: LocoPlan | None = None
+
+    @property
+    def formula(self) -> Formula:
+        """The first (strongest) of the MPC's bound specs."""
+        return self.formulas[self.specs[0]]
 
     # ------------------------------------------------------------------ Planner
     def reset(self) -> None:
@@ -260,31 +280,57 @@ class StlMpc:
         origin = np.zeros(3) if foot is None else np.asarray(foot, dtype=float).reshape(-1)
         if origin.size == 2:
             origin = np.append(origin, 0.0)
-        bounds0 = first_step_bounds(elapsed, self.gait, self.T_bounds)
         start = time.perf_counter()
-        guess, shifted = self._guesses(x, stance, elapsed, origin, bounds0)
-        problem = self._problems.get(stance)
-        if problem is None:
-            problem = self._problems[stance] = self._module.Backend(self, stance)
+        bounds0 = first_step_bounds(elapsed, self.gait, self.T_bounds)
         prev = self._prev
-        continuing = (guess is shifted and prev is not None and prev.ok
-                      and prev.stance[0] is stance and elapsed > prev.elapsed)  # fmt: skip
-        result = problem.solve(x, elapsed, origin, guess, bounds0, continuing)
-        if result.plan is None:
-            plan = dataclasses.replace(shifted or guess, status="fallback", planner=self.name,
-                                       message=result.message)  # fmt: skip
-        else:
+        shifted = None if prev is None else shift_plan(prev, x, stance, elapsed, bounds0,
+                                                       self.gait)  # fmt: skip
+        if shifted is not None:
+            shifted = dataclasses.replace(shifted, origin=origin)
+        starts = [s for s in (shifted, self.alip_guess(x, stance, elapsed, origin, bounds0))
+                  if s is not None]  # fmt: skip
+        chosen: LocoPlan | None = None
+        messages = []
+        for name in self.specs:
+            formula = self.formulas[name]
+            guess = max(starts, key=lambda s: self.check(s, formula))
+            problem = self._problems.get((name, stance))
+            if problem is None:
+                problem = self._problems[(name, stance)] = self._module.Backend(
+                    self, stance, formula)  # fmt: skip
+            continuing = (guess is shifted and prev is not None and prev.ok
+                          and prev.spec == name and prev.stance[0] is stance
+                          and elapsed > prev.elapsed)  # fmt: skip
+            result = problem.solve(x, elapsed, origin, guess, bounds0, continuing)
+            messages.append(f"{name}: {result.message}")
+            if result.plan is None:
+                continue
             plan = dataclasses.replace(result.plan, planner=self.name, elapsed=elapsed,
-                                       origin=origin, stance=guess.stance)  # fmt: skip
-        plan = dataclasses.replace(plan, rho_check=self.check(plan),
-                                   solve_time=time.perf_counter() - start)  # fmt: skip
-        self._prev = plan
-        return plan
+                                       origin=origin, stance=guess.stance, spec=name)  # fmt: skip
+            plan = dataclasses.replace(plan, rho_check=self.check(plan, formula))
+            chosen = plan
+            if plan.rho_check > 0:
+                break
+            starts.append(plan)
+        message = "; ".join(messages)
+        if chosen is None:  # every solve failed
+            base = shifted or starts[-1]
+            chosen = dataclasses.replace(base, status="fallback", planner=self.name,
+                                         spec=self.specs[-1], rho=None)  # fmt: skip
+            chosen = dataclasses.replace(chosen, rho_check=self.check(chosen,
+                                         self.formulas[self.specs[-1]]))  # fmt: skip
+        chosen = dataclasses.replace(chosen, message=message,
+                                     solve_time=time.perf_counter() - start)  # fmt: skip
+        self._prev = chosen
+        return chosen
 
     # ------------------------------------------------------------------ helpers
-    def check(self, plan: LocoPlan) -> float:
-        """The exact monitor's robustness of the MPC's bound formula on ``plan``."""
-        return float(self.formula.robustness(plan.signals()))
+    def check(self, plan: LocoPlan, formula: Formula | None = None) -> float:
+        """The exact monitor's robustness of a bound spec (default: the plan's own spec, else
+        the first) on ``plan``."""
+        if formula is None:
+            formula = self.formulas.get(plan.spec, self.formula)
+        return float(formula.robustness(plan.signals()))
 
     def legs(self, stance: Stance) -> tuple[Stance, ...]:
         """Stance leg of each segment when segment 0 is ``stance``."""
@@ -292,24 +338,6 @@ class StlMpc:
         for _ in range(self.N):
             out.append(out[-1].other)
         return tuple(out)
-
-    def _guesses(self, x: np.ndarray, stance: Stance, elapsed: float, origin: np.ndarray,
-                 bounds0: tuple[float, float]) -> tuple[LocoPlan, LocoPlan | None]:  # fmt: skip
-        """(warm start, shifted previous plan or None).
-
-        The warm start is the better, by the exact robustness, of the shifted previous plan and
-        the ALIP baseline's plan from the measured state: after a push the shifted plan may
-        lie in the basin of a poor local optimum that the dead-beat ALIP plan avoids.
-        """
-        alip = self.alip_guess(x, stance, elapsed, origin, bounds0)
-        shifted = None
-        if self._prev is not None:
-            shifted = shift_plan(self._prev, x, stance, elapsed, bounds0, self.gait)
-        if shifted is None:
-            return alip, None
-        shifted = dataclasses.replace(shifted, origin=origin)
-        better = shifted if self.check(shifted) >= self.check(alip) else alip
-        return better, shifted
 
     def alip_guess(self, x: np.ndarray, stance: Stance, elapsed: float, origin: np.ndarray,
                    bounds0: tuple[float, float]) -> LocoPlan:  # fmt: skip

@@ -64,12 +64,12 @@ _OPTIONS = ("T0_offsets", "encoding", "time_limit", "solver", "solver_options", 
 class Backend:
     """The MILP for one stance leg of segment 0 (see the module docstring)."""
 
-    def __init__(self, mpc: Any, stance: Stance) -> None:
+    def __init__(self, mpc: Any, stance: Stance, formula: Any) -> None:
         unknown = sorted(set(mpc.options) - set(_OPTIONS))
         if unknown:
             raise DataError(f"unknown option(s) {', '.join(unknown)} for the MIP MPC; valid: "
                             f"{', '.join(_OPTIONS)}")  # fmt: skip
-        self.mpc = mpc
+        self.mpc, self.formula = mpc, formula
         self.gait = mpc.gait
         self.K, self.S = mpc.gait.knots, mpc.N + 1
         self.legs = mpc.legs(stance)
@@ -114,7 +114,7 @@ class Backend:
 
     def _score(self, plan: LocoPlan) -> float:
         """The exact objective: rho_check - w sum |u|."""
-        return self.mpc.check(plan) - self.mpc.w * float(np.abs(plan.u).sum())
+        return self.mpc.check(plan, self.formula) - self.mpc.w * float(np.abs(plan.u).sum())
 
     def _milp(self, x: np.ndarray, elapsed: float, origin: np.ndarray, at: dict,
               guess: LocoPlan, T0: float) -> tuple[LocoPlan | None, str]:  # fmt: skip
@@ -165,9 +165,9 @@ class Backend:
                             origin[0] + steps * STATE_BOUNDS[6])
         bounds["foot_y"] = (origin[1] - steps * STATE_BOUNDS[7],
                             origin[1] + steps * STATE_BOUNDS[7])
-        used = {s: signals[s] for s in self.mpc.formula.signals if s in signals}
+        used = {s: signals[s] for s in self.formula.signals if s in signals}
         start = time.perf_counter()
-        enc = compile_mip(self.mpc.formula, used, encoding=self.encoding,
+        enc = compile_mip(self.formula, used, encoding=self.encoding,
                           bounds={s: b for s, b in bounds.items() if s in used},
                           linearize_at={s: at[s] for s in used})  # fmt: skip
         objective = cp.Maximize(enc.rho - self.mpc.w * cp.sum(cp.abs(U)))

@@ -61,7 +61,7 @@ _KEEP = {"Solve_Succeeded": "optimal", "Solved_To_Acceptable_Level": "feasible"}
 class Backend:
     """The NLP for one stance leg of segment 0 (see the module docstring)."""
 
-    def __init__(self, mpc: Any, stance: Stance) -> None:
+    def __init__(self, mpc: Any, stance: Stance, formula: Any) -> None:
         from stlc.backends.smooth import compile_smooth
 
         start = time.perf_counter()
@@ -107,9 +107,9 @@ class Backend:
             feet.append(feet[-1] + xk(j, K)[6:8])
         signals["foot_x"] = ca.vertcat(*[feet[j][0] for j in seg])
         signals["foot_y"] = ca.vertcat(*[feet[j][1] for j in seg])
-        used = {s: signals[s] for s in mpc.formula.signals if s in signals}
+        used = {s: signals[s] for s in formula.signals if s in signals}
         t = time.perf_counter()
-        rho = compile_smooth(mpc.formula, used, method=mpc.method, k=mpc.k)
+        rho = compile_smooth(formula, used, method=mpc.method, k=mpc.k)
         self.compile_time = time.perf_counter() - t
         rho = ca.SX(rho)
         w = ca.vertcat(ca.vec(X), ca.vec(U), T)

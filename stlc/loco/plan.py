@@ -49,6 +49,8 @@ class LocoPlan:
     """The exact monitor's robustness of :meth:`y`; None when no spec was evaluated."""
     solve_time: float | None = None
     """Wall time of the solve (s)."""
+    spec: str = ""
+    """Name of the spec the plan was made for (and ``rho_check`` evaluates); "" for ALIP."""
     origin: np.ndarray = field(default_factory=lambda: np.zeros(3))
     """World position of segment 0's stance foot (m): only specs over world positions (the
     stepping stones' ``foot_x``, ``foot_y``) read it."""
@@ -153,12 +155,15 @@ class Planner(Protocol):
 
     ``solve`` plans from the measured ROM state ``x`` (9, in the stance-foot frame), the stance
     leg, and the time already ``elapsed`` since that leg's touchdown (seconds, not a phase: with
-    free step durations a phase would be ambiguous). ``reset`` forgets warm starts and any other
-    memory before a new episode.
+    free step durations a phase would be ambiguous); ``foot`` is the stance foot's world
+    position (3), for planners whose specs refer to the world (stepping stones), and becomes
+    the plan's ``origin``. ``reset`` forgets warm starts and any other memory before a new
+    episode.
     """
 
     name: str
 
-    def solve(self, x: np.ndarray, stance: Stance, elapsed: float) -> LocoPlan: ...
+    def solve(self, x: np.ndarray, stance: Stance, elapsed: float,
+              foot: np.ndarray | None = None) -> LocoPlan: ...  # fmt: skip
 
     def reset(self) -> None: ...

@@ -164,7 +164,7 @@ def simulate(
 
     while step <= steps_after:
         try:
-            plan = planner.solve(x.copy(), stance, elapsed)
+            plan = planner.solve(x.copy(), stance, elapsed, foot=foot.copy())
         except StlcError as err:
             return fail(f"planner error at t = {t:.3f} s: {err}")
         ep.n_solves += 1

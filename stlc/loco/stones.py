@@ -10,6 +10,7 @@ nominal foothold, with random offsets and yaw.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -98,3 +99,24 @@ class Stones:
         turn = rng.uniform(-yaw, yaw, n + 1)
         turn[0] = 0.0
         return cls(x + dx, y + dy, turn, np.full(n + 1, size[0]), np.full(n + 1, size[1]))
+
+
+def foothold_sequence(ep: Any) -> np.ndarray:
+    """(n, 2) world positions of the stance feet of an episode (romsim.Episode), one row per
+    step, in order (the warm-up step's foot first)."""
+    rows, last = [], None
+    for step, foot in zip(ep.step, ep.foot, strict=True):
+        if step != last:
+            rows.append(foot[:2])
+            last = step
+    return np.array(rows)
+
+
+def footholds_on_stones(ep: Any, stones: Stones) -> float:
+    """The exact monitor's robustness of ``on_stones`` (specs/stones.stl) on the executed
+    footholds of an episode: > 0 when every stance foot stood on a stone."""
+    from stlc.loco.mpc import load_specs
+
+    feet = foothold_sequence(ep)
+    phi = load_specs().formula("on_stones", **stones.spec_params())
+    return float(phi.robustness({"foot_x": feet[:, 0], "foot_y": feet[:, 1]}))
