@@ -6,7 +6,7 @@ plan layout of :mod:`stlc.loco.plan`) it solves::
     min_{X, U, T}  w sum_i ||u_i||^2 - rho(phi, y)                              (4)
     s.t.  x^j_{k+1} = taylor_step(x^j_k, u^j_k, T^j)      within each segment    (5)
           x^{j+1}_0 = reset(x^j_K)                        at each touchdown      (6)
-          g(x_i) >= eps                                   every knot (optional)  (7)
+          g(x_i) >= eps                     every knot but the measured one (optional)  (7)
           T_min <= T^j <= T_max  (T^0: the remainder, see :func:`first_step_bounds`)  (8)
           x^0_0 = measured state;  p_sw,z = 0 at every touchdown (the guard)     (9)
 

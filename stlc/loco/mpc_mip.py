@@ -97,8 +97,12 @@ class Backend:
         best: tuple[float, LocoPlan] | None = None
         messages = []
         for T0 in candidates:
-            plan, message = self._milp(x, elapsed, origin, at, guess, T0)
-            messages.append(f"T0 = {T0:.3f}: {message}")
+            for trust in dict.fromkeys((self.trust, None)):  # without it if it is infeasible
+                plan, message = self._milp(x, elapsed, origin, at, guess, T0, trust)
+                messages.append(f"T0 = {T0:.3f}{'' if trust else ' (no trust region)'}: "
+                                f"{message}")  # fmt: skip
+                if plan is not None:
+                    break
             if plan is None:
                 continue
             score = self._score(plan)
@@ -107,7 +111,9 @@ class Backend:
         message = "; ".join(messages)
         if best is None:
             return Result(None, message)
-        if self._score(guess) > best[0]:  # the linearised step made the exact objective worse
+        if self._score(guess) > best[0] and self._collision_free(guess):
+            # the linearised step made the exact objective worse: keep the start (the test of
+            # a sequential linear programming step)
             message += "; kept the warm start (the MILP step did not improve rho_check - cost)"
             best = (best[0], dataclasses.replace(guess, status="optimal", rho=None))
         return Result(dataclasses.replace(best[1], message=message), message)
@@ -117,19 +123,19 @@ class Backend:
         return self.mpc.check(plan, self.formula) - self.mpc.w * float(np.abs(plan.u).sum())
 
     def _milp(self, x: np.ndarray, elapsed: float, origin: np.ndarray, at: dict,
-              guess: LocoPlan, T0: float) -> tuple[LocoPlan | None, str]:  # fmt: skip
+              guess: LocoPlan, T0: float, trust: tuple[float, float] | None,
+              ) -> tuple[LocoPlan | None, str]:  # fmt: skip
         g, K, S = self.gait, self.K, self.S
         T = np.array([T0] + [self.T_full] * (S - 1))
         n_knots = S * (K + 1)
-        lo = np.tile(-STATE_BOUNDS, (n_knots, 1))
-        hi = np.tile(STATE_BOUNDS, (n_knots, 1))
-        lo[0], hi[0] = np.minimum(lo[0], x), np.maximum(hi[0], x)
-        if self.trust is not None:  # the linearisation's trust region around the warm start
-            box = np.zeros(N_STATE)
-            box[[0, 1]], box[[3, 4]] = self.trust
-            ref = guess.x.reshape(n_knots, N_STATE)
-            lo, hi = np.maximum(lo, ref - np.where(box > 0, box, np.inf)), np.minimum(
-                hi, ref + np.where(box > 0, box, np.inf))  # fmt: skip
+        ref = guess.x.reshape(n_knots, N_STATE)
+        span = np.maximum(STATE_BOUNDS, np.abs(ref) + STATE_BOUNDS / 2)  # holds the warm start
+        lo, hi = -span, span.copy()
+        lo[0], hi[0] = x, x
+        if trust is not None:  # the linearisation's trust region around the warm start
+            box = np.full(N_STATE, np.inf)
+            box[[0, 1]], box[[3, 4]] = trust
+            lo, hi = np.maximum(lo, ref - box), np.minimum(hi, ref + box)
             lo[0], hi[0] = x, x
         X = cp.Variable((n_knots, N_STATE), bounds=[lo, hi], name="x")
         U = cp.Variable((S * K, N_INPUT), bounds=[-INPUT_BOUND, INPUT_BOUND], name="u")
@@ -182,6 +188,12 @@ class Backend:
         return LocoPlan(x=xs, u=us, T=T, stance=self.legs, status=out.status, message=message,
                         rho=float(enc.rho.value)), message  # fmt: skip
 
+    def _collision_free(self, plan: LocoPlan) -> bool:
+        """Whether a plan satisfies the collision constraint (7) (trivially without one)."""
+        if self.mpc.collision is None:
+            return True
+        return bool(np.all(collision_values(self.mpc.collision, plan) >= self.mpc.eps - 1e-6))
+
     def _collision(self, X: cp.Variable, guess: LocoPlan) -> list[cp.Constraint]:
         """g(x) >= eps linearised at the warm start's knot states (right stance mirrored)."""
         import casadi as ca
@@ -192,10 +204,20 @@ class Backend:
         out = []
         flip = mirror(np.eye(N_STATE))
         for j in range(self.S):
-            for k in range(self.K + 1):
+            for k in range(1 if j == 0 else 0, self.K + 1):  # not the measured state
                 xb = guess.x[j, k]
                 M = np.eye(N_STATE) if self.legs[j] is Stance.LEFT else flip
                 val, jac = (np.asarray(v, dtype=float) for v in f(M @ xb))
                 jac = jac @ M
                 out.append(val.reshape(-1) + jac @ (X[j * (self.K + 1) + k] - xb) >= self.mpc.eps)
         return out
+
+
+def collision_values(collision: Any, plan: LocoPlan) -> np.ndarray:
+    """g at every constrained knot of a plan (right-stance knots mirrored), numerically."""
+    out = []
+    for j, stance in enumerate(plan.stance):
+        for k in range(1 if j == 0 else 0, plan.knots + 1):
+            state = plan.x[j, k] if stance is Stance.LEFT else mirror(plan.x[j, k])
+            out.append(np.asarray(collision(state), dtype=float).reshape(-1))
+    return np.concatenate(out)

@@ -54,8 +54,16 @@ IPOPT_OPTIONS: dict[str, Any] = {
     "mumps_scaling": 0,
 }
 
-#: IPOPT statuses whose point is kept (the rest fall back to the shifted previous plan).
+#: IPOPT statuses whose point is kept; after any other (an iteration limit, a stalled
+#: search) the last iterate is kept as "feasible" if it satisfies the constraints to
+#: FEASIBILITY_TOL, else the MPC falls back to the shifted previous plan.
 _KEEP = {"Solve_Succeeded": "optimal", "Solved_To_Acceptable_Level": "feasible"}
+FEASIBILITY_TOL = 1e-6
+
+#: Sharpness of the soft problem solved first when a solve fails (k-continuation, as the
+#: smooth backend's default guess does: at small k the smooth operators average over their
+#: operands and show IPOPT a basin that a sharp k hides).
+CONTINUATION_K = 1.0
 
 
 class Backend:
@@ -73,6 +81,7 @@ class Backend:
         U = ca.SX.sym("u", N_INPUT, S * K)
         T = ca.SX.sym("T", S)
         x0, elapsed, origin = ca.SX.sym("x0", N_STATE), ca.SX.sym("elapsed"), ca.SX.sym("o", 2)
+        sharp = ca.SX.sym("k")
 
         def xk(j: int, k: int) -> ca.SX:
             return X[:, j * (K + 1) + k]
@@ -92,7 +101,7 @@ class Backend:
         ineq = []
         if mpc.collision is not None:
             for j in range(S):
-                for k in range(K + 1):
+                for k in range(1 if j == 0 else 0, K + 1):  # not the measured state
                     state = xk(j, k) if self.legs[j] is Stance.LEFT else mirror(xk(j, k))
                     ineq.append(ca.vec(mpc.collision(state)) - mpc.eps)
         # the knot signal of LocoPlan.y(): rows j K + k (k < K), then the final state
@@ -109,11 +118,11 @@ class Backend:
         signals["foot_y"] = ca.vertcat(*[feet[j][1] for j in seg])
         used = {s: signals[s] for s in formula.signals if s in signals}
         t = time.perf_counter()
-        rho = compile_smooth(formula, used, method=mpc.method, k=mpc.k)
+        rho = compile_smooth(formula, used, method=mpc.method, k=sharp)
         self.compile_time = time.perf_counter() - t
         rho = ca.SX(rho)
         w = ca.vertcat(ca.vec(X), ca.vec(U), T)
-        p = ca.vertcat(x0, elapsed, origin)
+        p = ca.vertcat(x0, elapsed, origin, sharp)
         G = ca.vertcat(*eq, *ineq)
         n_eq = sum(e.numel() for e in eq)
         self.lbg = np.concatenate([np.zeros(n_eq), np.zeros(G.numel() - n_eq)])
@@ -128,6 +137,7 @@ class Backend:
         self.rho_fn = ca.Function("rho", [w, p], [rho])
         self.sizes = {"variables": int(w.numel()), "constraints": int(G.numel()),
                       "rho_nodes": int(ca.n_nodes(rho))}  # fmt: skip
+        self.k = mpc.k
         self._lam: tuple[np.ndarray, np.ndarray] | None = None
         self.build_time = time.perf_counter() - start
 
@@ -150,22 +160,39 @@ class Backend:
         ubx = np.full(self.n_w, np.inf)
         lbx[-S:] = [bounds0[0]] + [self.T_bounds[0]] * (S - 1)
         ubx[-S:] = [bounds0[1]] + [self.T_bounds[1]] * (S - 1)
-        args = {"x0": np.clip(self._pack(guess), lbx, ubx), "p": np.concatenate([x, [elapsed],
-                origin[:2]]), "lbx": lbx, "ubx": ubx, "lbg": self.lbg, "ubg": self.ubg}  # fmt: skip
+        p = np.concatenate([x, [elapsed], origin[:2], [self.k]])
+        args = {"x0": np.clip(self._pack(guess), lbx, ubx), "p": p, "lbx": lbx, "ubx": ubx,
+                "lbg": self.lbg, "ubg": self.ubg}  # fmt: skip
         if continuing and self._lam is not None:
             args["lam_x0"], args["lam_g0"] = self._lam
-        sol = self.solver(**args)
-        stats = self.solver.stats()
-        status = str(stats.get("return_status", "unknown"))
-        iters = int(stats.get("iter_count", 0))
-        message = f"IPOPT: {status} after {iters} iterations"
-        w = np.asarray(sol["x"], dtype=float).reshape(-1)
-        if status not in _KEEP or not np.all(np.isfinite(w)):
+        sol, kept, message = self._run(args)
+        if kept is None:  # k-continuation: the soft k = 1 problem first, then k again from it
+            soft = self._run({**args, "p": np.append(p[:-1], CONTINUATION_K)})[0]
+            sol, kept, retry = self._run({**args, "x0": sol_x(soft)})
+            message += f"; after k = {CONTINUATION_K:g} first: {retry}"
+        w = sol_x(sol)
+        if kept is None or not np.all(np.isfinite(w)):
             self._lam = None
             return Result(None, message)
         self._lam = (np.asarray(sol["lam_x"]).reshape(-1), np.asarray(sol["lam_g"]).reshape(-1))
         xs, us, Ts = self._unpack(w)
-        rho = float(self.rho_fn(w, args["p"]))
-        plan = LocoPlan(x=xs, u=us, T=Ts, stance=self.legs, status=_KEEP[status],
-                        message=message, rho=rho)  # fmt: skip
+        rho = float(self.rho_fn(w, p))
+        plan = LocoPlan(x=xs, u=us, T=Ts, stance=self.legs, status=kept, message=message,
+                        rho=rho)  # fmt: skip
         return Result(plan, message)
+
+    def _run(self, args: dict[str, Any]) -> tuple[Any, str | None, str]:
+        """One IPOPT call: (solution, kept status or None, message)."""
+        sol = self.solver(**args)
+        stats = self.solver.stats()
+        status = str(stats.get("return_status", "unknown"))
+        message = f"IPOPT: {status} after {int(stats.get('iter_count', 0))} iterations"
+        g = np.asarray(sol["g"], dtype=float).reshape(-1)
+        violation = max(np.max(self.lbg - g, initial=0.0), np.max(g - self.ubg, initial=0.0))
+        kept = _KEEP.get(status) or ("feasible" if violation <= FEASIBILITY_TOL else None)
+        return sol, kept, message
+
+
+def sol_x(sol: Any) -> np.ndarray:
+    """The primal solution of an IPOPT call as a flat array."""
+    return np.asarray(sol["x"], dtype=float).reshape(-1)

@@ -1,0 +1,199 @@
+"""The STL-MPC (stlc.loco.mpc) with both backends: plans obey the ROM (Taylor knots, resets,
+guards, duration bounds), are checked by the exact monitor, walk periodically on the ROM,
+degrade gracefully (least-violating plans, flagged fallbacks) and honour the collision hook."""
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from stlc.loco.alip import AlipPlanner
+from stlc.loco.mpc import StlMpc, first_step_bounds, rollout, shift_plan
+from stlc.loco.riemannian import RiemannianBox
+from stlc.loco.rom import GaitParams, NominalGait, Stance, mirror, reset, taylor_step
+from stlc.loco.romsim import simulate
+from stlc.loco.stones import foothold_sequence
+
+GAIT = GaitParams()
+NOM = NominalGait.of(GAIT)
+BOX = RiemannianBox.of(GAIT)
+K = GAIT.knots
+
+
+@pytest.fixture(scope="module")
+def smooth():
+    return StlMpc(backend="smooth")
+
+
+def _assert_rom_plan(plan, mpc, x0, elapsed):
+    """The plan's knots follow eq. 5-6 and 9 and its durations eq. 8."""
+    np.testing.assert_allclose(plan.x[0, 0], x0, atol=1e-6)
+    for j in range(plan.n_segments):
+        if j:
+            np.testing.assert_allclose(plan.x[j, 0], reset(plan.x[j - 1, K]), atol=1e-6)
+        assert abs(plan.x[j, K, 8]) < 1e-6  # the guard: the swing foot lands
+        for k in range(K):
+            step = taylor_step(plan.x[j, k], plan.u[j, k], plan.T[j], mpc.gait)
+            np.testing.assert_allclose(plan.x[j, k + 1], step, atol=1e-6)
+    lo, hi = first_step_bounds(elapsed, mpc.gait, mpc.T_bounds)
+    assert lo - 1e-6 <= plan.T[0] <= hi + 1e-6
+    assert np.all(plan.T[1:] >= mpc.T_bounds[0] - 1e-6)
+    assert np.all(plan.T[1:] <= mpc.T_bounds[1] + 1e-6)
+
+
+def _last_keyframe_rho(plan):
+    """rho_riem of the best knot of the last step, by RiemannianBox (not the spec)."""
+    x = plan.x[-1]
+    key = np.minimum(1 - np.abs(x[:, 0]) / BOX.keyframe_tol, BOX.rho(x, plan.stance[-1]))
+    return key.max()
+
+
+@pytest.mark.parametrize("backend", ["smooth", "mip"])
+def test_plan_from_the_nominal_keyframe_satisfies_the_spec(backend, smooth):
+    """Acceptance 2: from the nominal keyframe both backends plan with rho_check > 0."""
+    mpc = smooth if backend == "smooth" else StlMpc(backend="mip")
+    mpc.reset()
+    elapsed = GAIT.T_nom / 2
+    x0 = NOM.keyframe(Stance.LEFT)
+    plan = mpc.solve(x0, Stance.LEFT, elapsed)
+    assert plan.status in ("optimal", "feasible"), plan.message
+    assert plan.spec == mpc.specs[0] and plan.rho_check > 0.5
+    assert plan.rho_check == pytest.approx(mpc.check(plan))
+    assert _last_keyframe_rho(plan) > 0.5
+    assert plan.stance == (Stance.LEFT, Stance.RIGHT, Stance.LEFT)
+    _assert_rom_plan(plan, mpc, x0, elapsed)
+    if backend == "mip":  # exact robustness of the MILP (the predicates are nearly linear here)
+        assert plan.rho == pytest.approx(plan.rho_check, abs=0.05)
+        np.testing.assert_allclose(plan.T[1:], GAIT.T_nom)
+    else:  # the smooth robustness under-approximates the min of many terms
+        assert plan.rho < plan.rho_check
+
+
+def test_smooth_mpc_walks_periodically_on_the_rom(smooth):
+    """Acceptance 2: repeated re-solves in the closed ROM loop settle on a period-2 gait."""
+    plans = []
+
+    class Recorder:
+        name, gait = "rec", smooth.gait
+
+        def reset(self):
+            smooth.reset()
+
+        def solve(self, *args, **kwargs):
+            plans.append(smooth.solve(*args, **kwargs))
+            return plans[-1]
+
+    ep = simulate(Recorder(), None, steps_after=6)
+    assert ep.recovered and ep.fallbacks == 0, ep.reason
+    assert min(p.rho_check for p in plans) > 0
+    assert all(k.rho > 0.5 for k in ep.keyframes)
+    _assert_periodic(ep, first=2)
+
+
+def _assert_periodic(ep, first):
+    """From step ``first`` on, each step repeats the one two steps before (same leg): step
+    durations and step vectors within a few millimetres (the gait settles on a period of
+    two steps; see docs/locomotion-mpc.md for the small left/right asymmetry)."""
+    feet = foothold_sequence(ep)  # row 0: the warm-up step's foot (step -1)
+    steps = np.diff(feet, axis=0)  # row j: the touchdown that starts step j
+    starts = [ep.t[i] for i in range(1, len(ep.t)) if ep.step[i] != ep.step[i - 1]]
+    durations = np.diff(starts)  # durations[j]: step j
+    for j in range(first, len(durations) - 2):
+        assert abs(durations[j + 2] - durations[j]) < 0.01
+    for j in range(first, len(steps) - 2):
+        np.testing.assert_allclose(steps[j + 2], steps[j], atol=5e-3)
+
+
+@pytest.mark.slow
+def test_mip_mpc_walks_periodically_on_the_rom():
+    ep = simulate(StlMpc(backend="mip"), None, steps_after=6)
+    assert ep.recovered and ep.fallbacks == 0, ep.reason
+    _assert_periodic(ep, first=2)
+
+
+@pytest.mark.parametrize("backend", ["smooth", "mip"])
+def test_unrecoverable_state_gives_the_least_violating_plan(backend, smooth):
+    """Acceptance 6: no exception, a solver status, rho < 0 reported."""
+    mpc = smooth if backend == "smooth" else StlMpc(backend="mip")
+    mpc.reset()
+    x = NOM.state(Stance.LEFT, 0.1)
+    x[4] = 3.0  # 3 m/s sideways (a 960 N push for 0.1 s)
+    plan = mpc.solve(x, Stance.LEFT, 0.1)
+    assert plan.status in ("optimal", "feasible"), plan.message
+    assert plan.rho_check < 0 and plan.spec == mpc.specs[-1]  # every spec was tried
+    _assert_rom_plan(plan, mpc, x, 0.1)
+
+
+@pytest.mark.parametrize("backend", ["smooth", "mip"])
+def test_failed_solve_falls_back_to_the_shifted_previous_plan(backend):
+    """Acceptance 6: a failed solve returns the shifted previous plan, flagged. The failure: a
+    collision function that no plan can satisfy (g = -1 - p_sw_z^2 < eps)."""
+    mpc = StlMpc(backend=backend, spec="mpc", collision=lambda x: -1.0 - x[8] ** 2)
+    x0 = NOM.state(Stance.LEFT, 0.0)
+    first = mpc.solve(x0, Stance.LEFT, 0.0)  # no previous plan: the ALIP plan
+    assert first.status == "fallback" and not first.ok, first.message
+    bounds0 = first_step_bounds(0.0, GAIT, mpc.T_bounds)
+    np.testing.assert_allclose(first.x, mpc.alip_guess(x0, Stance.LEFT, 0.0, np.zeros(3),
+                                                       bounds0).x)  # fmt: skip
+    x1 = NOM.state(Stance.LEFT, 0.04)
+    second = mpc.solve(x1, Stance.LEFT, 0.04)
+    bounds1 = first_step_bounds(0.04, GAIT, mpc.T_bounds)
+    shifted = shift_plan(first, x1, Stance.LEFT, 0.04, bounds1, GAIT)
+    assert second.status == "fallback" and mpc.specs[0] in second.message
+    np.testing.assert_allclose(second.x, shifted.x)
+    np.testing.assert_allclose(second.T, shifted.T)
+    assert second.rho_check == pytest.approx(mpc.check(second)) and second.rho_check > 0
+
+
+def test_shift_plan_within_a_step_and_across_a_touchdown():
+    plan = AlipPlanner(GAIT).solve(NOM.state(Stance.LEFT, 0.0), Stance.LEFT, 0.0)
+    x = NOM.state(Stance.LEFT, 0.08)
+    b = first_step_bounds(0.08, GAIT, (GAIT.T_min, GAIT.T_max))
+    s = shift_plan(plan, x, Stance.LEFT, 0.08, b, GAIT)
+    assert s.T[0] == pytest.approx(plan.T[0] - 0.08) and s.stance == plan.stance
+    np.testing.assert_array_equal(s.x[0, 0], x)
+    np.testing.assert_allclose(s.x, rollout(x, s.u, s.T, GAIT))  # dynamically feasible
+    np.testing.assert_allclose(s.footholds, plan.footholds, atol=2e-3)  # the same steps
+    # after the touchdown the next step comes first, and a mirrored copy of the last is added
+    y = reset(plan.x[0, K])
+    t = shift_plan(plan, y, Stance.RIGHT, 0.0, (GAIT.T_min, GAIT.T_max), GAIT)
+    assert t.stance == (Stance.RIGHT, Stance.LEFT, Stance.RIGHT)
+    np.testing.assert_allclose(t.T, [plan.T[1], plan.T[2], plan.T[2]])
+    np.testing.assert_allclose(t.footholds[1], plan.footholds[2] - plan.footholds[1], atol=2e-3)
+    np.testing.assert_allclose(t.u[2], plan.u[2] * [1, -1, 1])
+    assert shift_plan(plan, y, Stance.LEFT, 0.0, b, GAIT) is not None  # same leg: within step
+    assert shift_plan(t, x, Stance.LEFT, 0.0, b, GAIT) is not None
+
+
+@pytest.mark.parametrize("backend", ["smooth", "mip"])
+def test_collision_hook_holds_at_every_knot(backend):
+    """Any CasADi function g(x) >= eps at every knot, g written for left stance (right-stance
+    knots mirrored): here a narrow step, |p_sw_y| <= 0.2 m, which the nominal gait violates."""
+
+    def g(x):
+        return ca.vertcat(0.23 + x[7], 0.23 - x[7])  # eps = 0.03
+
+    mpc = StlMpc(backend=backend, spec="mpc", collision=g)
+    x0 = NOM.state(Stance.LEFT, 0.1)
+    x0[7] = -0.18  # the swing foot starts inside the band (knot 0 is not constrained)
+    plan = mpc.solve(x0, Stance.LEFT, 0.1)
+    assert plan.ok, plan.message
+    values = []
+    for j, stance in enumerate(plan.stance):
+        for k in range(1 if j == 0 else 0, K + 1):
+            state = plan.x[j, k] if stance is Stance.LEFT else mirror(plan.x[j, k])
+            values.append(np.asarray(g(state)).ravel())
+    assert np.min(values) >= mpc.eps - 1e-5
+    assert np.isclose(np.min(values), mpc.eps, atol=1e-3)  # it binds
+    free = AlipPlanner(GAIT).solve(NOM.state(Stance.LEFT, 0.1), Stance.LEFT, 0.1)
+    assert np.abs(free.x[..., 7]).max() > 0.25
+
+
+def test_bad_input_is_a_data_error(smooth):
+    from stlc.errors import DataError
+
+    with pytest.raises(DataError, match="backend"):
+        StlMpc(backend="gurobi")
+    with pytest.raises(DataError, match="finite"):
+        smooth.solve(np.full(9, np.nan), Stance.LEFT, 0.0)
+    with pytest.raises(DataError, match="elapsed"):
+        smooth.solve(NOM.state(Stance.LEFT, 0.0), Stance.LEFT, -1.0)
