@@ -153,13 +153,17 @@ def test_shift_plan_within_a_step_and_across_a_touchdown():
     np.testing.assert_array_equal(s.x[0, 0], x)
     np.testing.assert_allclose(s.x, rollout(x, s.u, s.T, GAIT))  # dynamically feasible
     np.testing.assert_allclose(s.footholds, plan.footholds, atol=2e-3)  # the same steps
-    # after the touchdown the next step comes first, and a mirrored copy of the last is added
+    # after the touchdown the next step comes first; the steps after it (the old last one,
+    # whose landing nothing constrained, and a new one) repeat the step before, mirrored
     y = reset(plan.x[0, K])
     t = shift_plan(plan, y, Stance.RIGHT, 0.0, (GAIT.T_min, GAIT.T_max), GAIT)
     assert t.stance == (Stance.RIGHT, Stance.LEFT, Stance.RIGHT)
     np.testing.assert_allclose(t.T, [plan.T[1], plan.T[2], plan.T[2]])
     np.testing.assert_allclose(t.footholds[1], plan.footholds[2] - plan.footholds[1], atol=2e-3)
-    np.testing.assert_allclose(t.u[2], plan.u[2] * [1, -1, 1])
+    for j in (1, 2):
+        np.testing.assert_allclose(t.x[j, K, 6:8], t.x[j - 1, K, 6:8] * [1, -1], atol=1e-12)
+    np.testing.assert_allclose(t.x, rollout(y, t.u, t.T, GAIT))
+    np.testing.assert_allclose(t.x[:, K, 8], 0.0, atol=1e-15)  # the guards
     assert shift_plan(plan, y, Stance.LEFT, 0.0, b, GAIT) is not None  # same leg: within step
     assert shift_plan(t, x, Stance.LEFT, 0.0, b, GAIT) is not None
 

@@ -1,5 +1,9 @@
 """``stlc plan SCENARIO.toml``: solve a planning scenario; print rho and the monitor's check,
-and with ``--out DIR`` write plan.csv, plan.png and plan.json there."""
+and with ``--out DIR`` write plan.csv, plan.png and plan.json there.
+
+``stlc plan --loco [--backend smooth|mip|alip] [--push F@DEG:PHASE] [--stones SEED]
+[--steps N] [--out DIR]``: the STL-MPC on the walking ROM (stlc.loco.cli): one plan from the
+nominal keyframe, or one closed-loop ROM episode with a push or over stepping stones."""
 
 from __future__ import annotations
 
@@ -11,12 +15,15 @@ from pathlib import Path
 
 from stlc.commands.compile import parse_options
 
-HELP = "plan a trajectory for a scenario file (spec + linear system) and check it"
+HELP = ("plan a trajectory for a scenario file (spec + linear system) and check it, or "
+        "(--loco) plan walking with the STL-MPC on the ROM")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenario", metavar="SCENARIO", help="scenario file (.toml)")
-    p.add_argument("--backend", default="mip", help="planner backend (mip, smooth; default mip)")
+    p.add_argument("scenario", metavar="SCENARIO", nargs="?",
+                   help="scenario file (.toml); not with --loco")  # fmt: skip
+    p.add_argument("--backend", help="planner backend (mip, smooth; default mip; with --loco: "
+                   "smooth, mip or alip, default smooth)")  # fmt: skip
     p.add_argument("--horizon", type=int, metavar="T", help="planning horizon (samples)")
     p.add_argument("--solver", help="solver (mip: HIGHS or SCIP)")
     p.add_argument("--time-limit", type=float, metavar="S", help="solver time limit [s]")
@@ -25,6 +32,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="backend option, e.g. encoding=reduced (repeatable)")  # fmt: skip
     p.add_argument("--out", metavar="DIR", help="write plan.csv, plan.png and plan.json here")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
+    loco = p.add_argument_group("walking (--loco)")
+    loco.add_argument("--loco", action="store_true",
+                      help="the STL-MPC on the walking ROM instead of a scenario file")
+    loco.add_argument("--push", metavar="F@DEG:PHASE",
+                      help="a ROM episode with this push, e.g. 200@90:0.5 (N, deg CCW from "
+                      "forward, phase of the left-stance step)")
+    loco.add_argument("--stones", type=int, metavar="SEED",
+                      help="a ROM episode over the seeded stepping stones")
+    loco.add_argument("--steps", type=int, default=3, metavar="N",
+                      help="steps after the pushed one in an episode (default 3)")  # fmt: skip
 
 
 def _number(x: float) -> float | str:
@@ -32,6 +49,20 @@ def _number(x: float) -> float | str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from stlc.errors import DataError
+
+    if args.loco:
+        if args.scenario is not None:
+            raise DataError("stlc plan --loco takes no scenario file")
+        from stlc.loco.cli import run_loco
+
+        return run_loco(args.backend or "smooth", args.push, args.out, args.stones,
+                        args.steps, args.json)  # fmt: skip
+    if args.scenario is None:
+        raise DataError("stlc plan: give a scenario file, or --loco for walking")
+    if args.push is not None or args.stones is not None:
+        raise DataError("--push and --stones go with --loco")
+    args.backend = args.backend or "mip"
     from stlc.scenario import load_scenario, plot_plan, write_plan_csv
 
     scenario = load_scenario(args.scenario)

@@ -51,7 +51,7 @@ from stlc.formula import Formula
 from stlc.loco.alip import AlipPlanner
 from stlc.loco.plan import LocoPlan
 from stlc.loco.riemannian import Margins, RiemannianBox
-from stlc.loco.rom import N_STATE, GaitParams, Stance, mirror, reset, taylor_step
+from stlc.loco.rom import N_STATE, GaitParams, Stance, discrete_matrices, reset
 from stlc.loco.stones import Stones
 
 #: The locomotion specs (stones.stl includes loco.stl, so one file has every name).
@@ -139,9 +139,10 @@ def rollout(x: np.ndarray, u: np.ndarray, T: np.ndarray, gait: GaitParams) -> np
     S, K = u.shape[0], u.shape[1]
     xs = np.empty((S, K + 1, N_STATE))
     for j in range(S):
+        A, B = discrete_matrices(float(T[j]), gait)
         xs[j, 0] = x if j == 0 else reset(xs[j - 1, K])
         for k in range(K):
-            xs[j, k + 1] = taylor_step(xs[j, k], u[j, k], T[j], gait)
+            xs[j, k + 1] = A @ xs[j, k] + B @ u[j, k]
     return xs
 
 
@@ -151,42 +152,47 @@ def shift_plan(
 ) -> LocoPlan | None:  # fmt: skip
     """The previous plan moved to the present: the warm start of a re-solve and the fallback.
 
-    Within the same step, segment 0 is resampled from ``elapsed`` on (states linearly in
-    time; the swing velocities follow from the resampled positions); after a touchdown the
-    segments move up by one and the last one repeats the previous last step mirrored to the
-    other leg (one period of the gait later). The states are then rolled out from the measured
-    state under the shifted inputs (:func:`rollout`), so the guess is dynamically feasible.
-    None when the previous plan does not reach the present (another stance leg, or time ran
-    back).
+    The previous plan's footholds are kept. Within the same step, segment 0's swing path is
+    resampled from ``elapsed`` on; after a touchdown the segments move up by one and the last
+    one repeats the previous last step mirrored to the other leg (one period of the gait
+    later). Each swing path is then blended (linearly over its knots, its touchdown point
+    fixed) to start where the foot is: at the measured position, or where the previous touchdown
+    left it. The CoM is rolled out from the measured state under these swing velocities
+    (:func:`rollout`), so the guess satisfies eq. 5-6 exactly. None when the previous plan does
+    not reach the present (another stance leg, or time ran back).
     """
     K, S = prev.knots, prev.n_segments
-    xs, us, Ts = prev.x.copy(), prev.u.copy(), prev.T.copy()
+    sw, Ts = prev.x[..., 6:9].copy(), prev.T.copy()
     origin = prev.origin.copy()
     if stance is prev.stance[0] and elapsed >= prev.elapsed - 1e-9:
-        tau = elapsed - prev.elapsed
+        tau, legs = elapsed - prev.elapsed, prev.stance
     elif S > 1 and stance is prev.stance[1]:
-        tau = elapsed
+        tau, legs = elapsed, (*prev.stance[1:], prev.stance[-1].other)
         origin = origin + prev.footholds[1]
-        xs = np.concatenate([xs[1:], mirror(xs[-1])[None]])
-        us = np.concatenate([us[1:], (us[-1] * _FLIP_U)[None]])
+        sw = np.concatenate([sw[1:], (sw[-1] * _FLIP_U)[None]])
         Ts = np.append(Ts[1:], Ts[-1])
+        # Nothing in the specs reads where the old plan's last step landed (nothing follows
+        # it), so the plan leaves that foot where it is; now a step follows it: aim both it
+        # and the new last step like the step before, mirrored (the periodic gait).
+        for j in range(max(S - 2, 1), S):
+            k = np.arange(K + 1)[:, None] / K
+            sw[j, :, :2] = sw[j, 0, :2] + k * (sw[j - 1, K, :2] * _FLIP_U[:2] - sw[j, 0, :2])
     else:
         return None
-    T_old = Ts[0]
-    T_new = float(np.clip(T_old - tau, *bounds0))
-    t_old = np.arange(K + 1) * T_old / K
-    t_new = tau + np.arange(K + 1) * T_new / K
-    seg = np.stack([np.interp(t_new, t_old, xs[0, :, i]) for i in range(N_STATE)], axis=1)
-    seg[0] = x
-    seg[K, 8] = 0.0
-    us[0] = np.diff(seg[:, 6:9], axis=0) / (T_new / K)
+    T_new = float(np.clip(Ts[0] - tau, *bounds0))
+    t_old = np.arange(K + 1) * Ts[0] / K
+    t_new = np.minimum(tau + np.arange(K + 1) * T_new / K, t_old[-1])
+    sw[0] = np.stack([np.interp(t_new, t_old, sw[0, :, i]) for i in range(3)], axis=1)
     Ts[0] = T_new
-    xs = rollout(x, us, Ts, gait)
-    legs = (stance, *prev.stance[1:]) if stance is prev.stance[0] else (
-        stance, *prev.stance[2:], prev.stance[-1].other)
-    return dataclasses.replace(prev, x=xs, u=us, T=Ts, stance=legs, elapsed=elapsed,
-                               origin=origin, status="shifted", rho=None, rho_check=None,
-                               solve_time=None, message="")  # fmt: skip
+    fade = (1.0 - np.arange(K + 1) / K)[:, None]
+    for j in range(S):
+        start = x[6:9] if j == 0 else -sw[j - 1, K]
+        sw[j] += fade * (start - sw[j, 0])
+        sw[j, K, 2] = 0.0  # the guard
+    us = np.diff(sw, axis=1) / (Ts / K)[:, None, None]
+    return dataclasses.replace(prev, x=rollout(x, us, Ts, gait), u=us, T=Ts, stance=legs,
+                               elapsed=elapsed, origin=origin, status="shifted", rho=None,
+                               rho_check=None, solve_time=None, message="")  # fmt: skip
 
 
 class StlMpc:
@@ -351,7 +357,9 @@ class StlMpc:
         first = AlipPlanner(alip_gait, n_steps=0).solve(x, stance, elapsed)
         rest = AlipPlanner(dataclasses.replace(g, T_nom=T_nom), n_steps=self.N - 1).solve(
             reset(first.x[0, -1]), stance.other, 0.0)
-        u, T = np.concatenate([first.u, rest.u]), np.concatenate([first.T, rest.T])
-        return LocoPlan(x=rollout(x, u, T, g), u=u, T=T, stance=self.legs(stance),
+        # the exact flow's states (a Taylor rollout of the ALIP footholds would drift away from
+        # the gait within a few steps: the LIPM is unstable); eq. 5 holds to about a millimetre
+        return LocoPlan(x=np.concatenate([first.x, rest.x]), u=np.concatenate([first.u, rest.u]),
+                        T=np.concatenate([first.T, rest.T]), stance=self.legs(stance),
                         elapsed=elapsed, planner=self.name, status="alip",
                         origin=origin)  # fmt: skip

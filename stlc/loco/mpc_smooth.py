@@ -22,6 +22,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from stlc.backends.smooth import compile_smooth
+from stlc.errors import DataError
 from stlc.loco.mpc import Result
 from stlc.loco.plan import LocoPlan
 from stlc.loco.rom import (
@@ -70,8 +72,6 @@ class Backend:
     """The NLP for one stance leg of segment 0 (see the module docstring)."""
 
     def __init__(self, mpc: Any, stance: Stance, formula: Any) -> None:
-        from stlc.backends.smooth import compile_smooth
-
         start = time.perf_counter()
         g, K, S = mpc.gait, mpc.gait.knots, mpc.N + 1
         self.K, self.S = K, S
@@ -119,8 +119,10 @@ class Backend:
         used = {s: signals[s] for s in formula.signals if s in signals}
         t = time.perf_counter()
         rho = compile_smooth(formula, used, method=mpc.method, k=sharp)
+        if isinstance(rho, float):
+            raise DataError(f"spec '{formula.name}' has the constant robustness {rho}")
+        rho = ca.cse(ca.SX(rho))
         self.compile_time = time.perf_counter() - t
-        rho = ca.SX(rho)
         w = ca.vertcat(ca.vec(X), ca.vec(U), T)
         p = ca.vertcat(x0, elapsed, origin, sharp)
         G = ca.vertcat(*eq, *ineq)

@@ -1,4 +1,5 @@
-"""PNG figures of the ROM loop: one episode from above, and the push-grid polar plot (Fig. 6).
+"""PNG figures of the ROM loop: one episode from above, the push-grid polar plot (Fig. 6), one
+plan, and stepping-stone walks (Fig. 7a).
 
 matplotlib runs with the Agg backend (no display needed).
 """
@@ -10,7 +11,9 @@ from pathlib import Path
 
 import numpy as np
 
+from stlc.loco.plan import LocoPlan
 from stlc.loco.romsim import Episode, max_recovered
+from stlc.loco.stones import Stones
 
 
 def _pyplot():
@@ -88,6 +91,80 @@ def plot_episode(ep: Episode, png_path: str | Path) -> Path:
         ax.set_xlabel(f"p_com_{'xy'[i]} (m)")
         ax.set_ylabel(f"v_com_{'xy'[i]} (m/s)")
         ax.set_title(f"{name} phase portrait (keyframes: green inside)", fontsize=9)
+    fig.tight_layout()
+    path = Path(png_path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _stones(ax, stones) -> None:
+    for outline in stones.corners():
+        ax.fill(outline[:, 0], outline[:, 1], color="0.85", ec="0.5", lw=0.8, zorder=0)
+
+
+def plot_plan(plan: LocoPlan, png_path: str | Path, stones: Stones | None = None) -> Path:
+    """One plan: top view of the CoM and swing-foot paths with the footholds (world frame,
+    from the plan's origin), and the CoM position and swing height against time."""
+    plt = _pyplot()
+    fig, (top, side) = plt.subplots(1, 2, figsize=(12, 4.6))
+    if stones is not None:
+        _stones(top, stones)
+    com, swing = plan.com_path() + plan.origin, plan.swing_path() + plan.origin
+    feet = plan.footholds + plan.origin
+    top.plot(com[:, 0], com[:, 1], "k-", lw=1.2, label="CoM")
+    top.plot(swing[:, 0], swing[:, 1], "-", color="tab:gray", lw=0.8, label="swing foot")
+    for foot, stance in zip(feet, plan.stance, strict=True):
+        top.plot(foot[0], foot[1], "s", color="tab:blue" if stance.sign > 0 else "tab:red", ms=7)
+    top.set_aspect("equal")
+    top.set_xlabel("x (m)")
+    top.set_ylabel("y (m)")
+    top.legend(loc="best", fontsize=8)
+    rho = "" if plan.rho is None else f"rho {plan.rho:.3f}, "
+    top.set_title(f"{plan.planner} [{plan.spec}] {plan.status}: {rho}rho_check "
+                  f"{plan.rho_check:.3f}", fontsize=9)  # fmt: skip
+    t = plan.times()
+    y = plan.y()
+    side.plot(t, y[:, 0], label="p_com_x (stance frame)")
+    side.plot(t, y[:, 1], label="p_com_y (stance frame)")
+    side.plot(t, y[:, 8], label="p_sw_z")
+    for tc in np.cumsum(plan.T)[:-1]:
+        side.axvline(tc, color="0.6", lw=0.8, ls="--")
+    side.set_xlabel("time from now (s)")
+    side.set_ylabel("m")
+    side.set_title("T = " + ", ".join(f"{T:.3f}" for T in plan.T) + " s", fontsize=9)
+    side.legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    path = Path(png_path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_stones_episode(episodes: dict[str, Episode], stones: Stones, png_path: str | Path
+                        ) -> Path:  # fmt: skip
+    """Top view of stepping-stone walks (one panel per planner): stones, CoM path, footholds
+    with their normalised margin to the stone's edges."""
+    from stlc.loco.stones import foothold_sequence
+
+    plt = _pyplot()
+    fig, axes = plt.subplots(len(episodes), 1, figsize=(12, 3.2 * len(episodes)), squeeze=False)
+    for ax, (name, ep) in zip(axes[:, 0], episodes.items(), strict=True):
+        _stones(ax, stones)
+        ax.plot(ep.com[:, 0], ep.com[:, 1], "k-", lw=1.0, label="CoM")
+        feet = foothold_sequence(ep)
+        margin = stones.margin(feet)
+        for i, (foot, m) in enumerate(zip(feet, margin, strict=True)):
+            ax.plot(foot[0], foot[1], "s", color="tab:red" if i % 2 == 0 else "tab:blue", ms=6)
+            ax.annotate(f"{m:.2f}", foot, textcoords="offset points", xytext=(0, 7),
+                        ha="center", fontsize=7)  # fmt: skip
+        ax.set_aspect("equal")
+        ax.set_ylabel("y (m)")
+        ax.set_title(f"{name}: {ep.reason}; smallest foothold margin {margin.min():.3f}",
+                     fontsize=9)  # fmt: skip
+    axes[-1, 0].set_xlabel("x (m)")
     fig.tight_layout()
     path = Path(png_path)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -1,0 +1,171 @@
+"""Planning time of the STL-MPC against the horizon N (the paper's Fig. 8), smooth and MIP.
+
+For each backend and N = 1..6, runs the closed ROM loop (stlc.loco.romsim) with each push of
+``--push`` and times every re-solve from the push's start to the end of the step after the
+pushed one (warm-started from the shifted previous plan: the MPC's operating condition; the
+first, cold solve of an episode builds the problem and is not counted). Wall time
+(``time.perf_counter``) is what a robot waits for; CPU time (``time.process_time``) is what the
+solve costs when the machine is shared (the two differ by the load of other processes). Writes
+``mpc_timing.csv`` (one row per re-solve) and ``mpc_timing.png``, and prints the median and the
+10-90 % spread per backend and N with the ratios time(N)/time(2).
+
+    PYTHONPATH=. python bench/mpc_timing.py --out out/mpc_timing            # both, N = 1..6
+    PYTHONPATH=. python bench/mpc_timing.py --backend smooth --N 2 6
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from stlc.loco.mpc import StlMpc
+from stlc.loco.push import Push
+from stlc.loco.romsim import simulate
+
+#: Pushes of the default run: recoverable ones from four directions and phases.
+PUSHES = ("200@270:0.25", "160@90:0.5", "240@0:0", "200@180:0.75")
+FIELDS = ("backend", "N", "push", "step", "elapsed", "wall", "cpu", "status", "spec",
+          "rho_check")
+
+
+def time_episode(mpc: StlMpc, push: Push) -> list[dict]:
+    """Rows of the timed re-solves of one episode: from the push's start in step 0 (the
+    left-stance step after the warm-up) to the end of step 1."""
+    rows: list[dict] = []
+    state = {"step": -1, "stance": None, "push_at": None}
+
+    class Timed:
+        name, gait = mpc.name, mpc.gait
+
+        def reset(self) -> None:
+            mpc.reset()
+
+        def solve(self, x, stance, elapsed, foot=None):  # type: ignore[no-untyped-def]
+            if state["stance"] is not None and stance is not state["stance"]:
+                state["step"] += 1
+            state["stance"] = stance
+            w0, c0 = time.perf_counter(), time.process_time()
+            plan = mpc.solve(x, stance, elapsed, foot)
+            wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+            step = state["step"]
+            if step == 0 and elapsed == 0.0:  # romsim starts the push at phase x this T^0
+                state["push_at"] = push.phase * float(plan.T[0])
+            pushed = step == 0 and elapsed >= state["push_at"] - 1e-9
+            if pushed or step == 1:
+                rows.append({"push": str(push), "step": step, "elapsed": round(elapsed, 4),
+                             "wall": wall, "cpu": cpu, "status": plan.status,
+                             "spec": plan.spec, "rho_check": plan.rho_check})  # fmt: skip
+            return plan
+
+    simulate(Timed(), push, steps_after=2)
+    return rows
+
+
+def summarize(rows: list[dict]) -> dict[tuple[str, int], dict[str, float]]:
+    out = {}
+    keys = sorted({(r["backend"], int(r["N"])) for r in rows})
+    for key in keys:
+        sel = [r for r in rows if (r["backend"], int(r["N"])) == key]
+        stats: dict[str, float] = {"n": len(sel)}
+        for what in ("wall", "cpu"):
+            v = np.array([float(r[what]) for r in sel])
+            stats[f"{what}_median"] = float(np.median(v))
+            stats[f"{what}_p10"] = float(np.percentile(v, 10))
+            stats[f"{what}_p90"] = float(np.percentile(v, 90))
+            stats[f"{what}_max"] = float(v.max())
+        stats["fallbacks"] = sum(r["status"] == "fallback" for r in sel)
+        out[key] = stats
+    return out
+
+
+def plot(summary: dict, png: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
+    for ax, what in zip(axes, ("wall", "cpu"), strict=True):
+        for backend in sorted({b for b, _ in summary}):
+            Ns = sorted(n for b, n in summary if b == backend)
+            med = np.array([summary[(backend, n)][f"{what}_median"] for n in Ns]) * 1000
+            lo = np.array([summary[(backend, n)][f"{what}_p10"] for n in Ns]) * 1000
+            hi = np.array([summary[(backend, n)][f"{what}_p90"] for n in Ns]) * 1000
+            ax.errorbar(Ns, med, yerr=[med - lo, hi - med], marker="o", capsize=3,
+                        label=f"{backend} (median, 10-90 %)")  # fmt: skip
+        ax.set_yscale("log")
+        ax.set_xlabel("horizon N (steps)")
+        ax.set_title(f"{what} time per re-solve")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].set_ylabel("ms")
+    axes[0].legend()
+    fig.suptitle("STL-MPC planning time vs horizon (re-solves from pushed states)")
+    fig.tight_layout()
+    png.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
+    return png
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--backend", action="append", choices=("smooth", "mip"),
+                    help="backend(s) (repeatable; default both)")
+    ap.add_argument("--N", type=int, nargs="+", default=[1, 2, 3, 4, 5, 6], help="horizons")
+    ap.add_argument("--push", action="append", help=f"pushes (default {', '.join(PUSHES)})")
+    ap.add_argument("--out", type=Path, default=Path("out/mpc_timing"), help="output directory")
+    args = ap.parse_args()
+    backends = args.backend or ["smooth", "mip"]
+    pushes = [Push.parse(p) for p in (args.push or PUSHES)]
+    args.out.mkdir(parents=True, exist_ok=True)
+    csv_path = args.out / "mpc_timing.csv"
+    rows: list[dict] = []
+    print(f"load average at start: {os.getloadavg()[0]:.2f} ({os.cpu_count()} cores)")
+    for backend in backends:
+        for N in args.N:
+            start = time.perf_counter()
+            mpc = StlMpc(backend=backend, N=N)
+            for push in pushes:
+                for r in time_episode(mpc, push):
+                    rows.append({"backend": backend, "N": N, **r})
+            n = sum(r["backend"] == backend and r["N"] == N for r in rows)
+            print(f"{backend} N = {N}: {n} re-solves timed ({time.perf_counter() - start:.0f} s"
+                  " with the builds)", flush=True)  # fmt: skip
+    with csv_path.open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=FIELDS)
+        writer.writeheader()
+        writer.writerows(rows)
+    summary = summarize(rows)
+    print(f"\nload average at end: {os.getloadavg()[0]:.2f}")
+    print("backend  N   n   wall median [p10, p90] (ms)    cpu median [p10, p90] (ms)  fallbacks")
+    for (backend, N), s in summary.items():
+        print(f"{backend:7s} {N:2d} {s['n']:3.0f}   {1000 * s['wall_median']:7.1f} "
+              f"[{1000 * s['wall_p10']:6.1f}, {1000 * s['wall_p90']:7.1f}]      "
+              f"{1000 * s['cpu_median']:7.1f} [{1000 * s['cpu_p10']:6.1f}, "
+              f"{1000 * s['cpu_p90']:7.1f}]   {s['fallbacks']:.0f}")  # fmt: skip
+    for backend in backends:
+        base = summary.get((backend, 2))
+        if base is None:
+            continue
+        for N in args.N:
+            s = summary.get((backend, N))
+            if s is not None and N != 2:
+                print(f"{backend}: time(N={N})/time(N=2) = "
+                      f"{s['wall_median'] / base['wall_median']:.2f} (wall), "
+                      f"{s['cpu_median'] / base['cpu_median']:.2f} (cpu)")  # fmt: skip
+    if "smooth" in backends and "mip" in backends:
+        for N in args.N:
+            if ("smooth", N) in summary and ("mip", N) in summary:
+                r = summary[("mip", N)]["wall_median"] / summary[("smooth", N)]["wall_median"]
+                print(f"N = {N}: mip/smooth median wall time = {r:.1f}")
+    png = plot(summary, args.out / "mpc_timing.png")
+    print(f"\nwrote {csv_path} and {png}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,162 @@
+"""``stlc plan --loco``: one STL-MPC plan or one closed-loop ROM episode, printed and plotted.
+
+- without ``--push`` and ``--stones``: one plan from the nominal keyframe (left stance, half a
+  nominal step elapsed): its status, rho (the optimiser's) and rho_check (the monitor's), step
+  durations and footholds; ``plan.png`` (CoM and foot paths from above, and against time);
+- with ``--push F@DEG:PHASE``: the ROM episode of stlc.loco.romsim with that push during the
+  left-stance step 0, replanning every knot; the recovery verdict, the keyframes' rho_riem, the
+  executed step durations; ``episode.png``;
+- with ``--stones SEED``: a walk over the seeded stepping stones (stlc.loco.stones), every
+  foothold checked by the monitor (``on_stones``); ``stones.png``.
+
+``--backend`` is the MPC's (smooth or mip), or ``alip`` for the baseline.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from stlc.errors import DataError
+from stlc.loco.plan import LocoPlan, Planner
+
+#: Values of ``--backend`` with ``--loco``.
+LOCO_BACKENDS = ("smooth", "mip", "alip")
+
+
+def make_planner(backend: str, stones: Any = None) -> Planner:
+    """The planner of a ``--backend`` value."""
+    if backend not in LOCO_BACKENDS:
+        raise DataError(f"--loco: unknown backend {backend!r}; choose one of "
+                        f"{', '.join(LOCO_BACKENDS)}")  # fmt: skip
+    if backend == "alip":
+        if stones is not None:
+            raise DataError("--stones needs an STL-MPC backend (smooth or mip): ALIP knows "
+                            "nothing of stones")  # fmt: skip
+        from stlc.loco.alip import AlipPlanner
+
+        return AlipPlanner()
+    from stlc.loco.mpc import StlMpc
+
+    return StlMpc(backend=backend, stones=stones)
+
+
+def _plan_report(plan: LocoPlan) -> dict[str, Any]:
+    return {
+        "planner": plan.planner, "spec": plan.spec, "status": plan.status,
+        "message": plan.message, "rho": plan.rho, "rho_check": plan.rho_check,
+        "durations": [round(float(T), 6) for T in plan.T],
+        "footholds": np.round(plan.footholds[1:, :2], 6).tolist(),
+        "solve_time": plan.solve_time,
+    }  # fmt: skip
+
+
+def _steps(ep: Any) -> list[float]:
+    starts = [float(ep.t[i]) for i in range(1, len(ep.t)) if ep.step[i] != ep.step[i - 1]]
+    return [round(b - a, 6) for a, b in itertools.pairwise(starts)]
+
+
+def run_loco(
+    backend: str = "smooth",
+    push: str | None = None,
+    out: str | None = None,
+    stones_seed: int | None = None,
+    steps: int = 3,
+    as_json: bool = False,
+) -> int:
+    """The ``stlc plan --loco`` command (see the module docstring); returns the exit code."""
+    from stlc.loco import plots
+    from stlc.loco.push import Push
+    from stlc.loco.rom import GaitParams, NominalGait, Stance
+
+    stones = None
+    if stones_seed is not None:
+        from stlc.loco.stones import Stones
+
+        stones = Stones.scenario(seed=stones_seed, n=steps + 5)
+    planner = make_planner(backend, stones)
+    out_dir = Path(out) if out else None
+    if out_dir:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    if push is None and stones is None:
+        gait = GaitParams()
+        x = NominalGait.of(gait).keyframe(Stance.LEFT)
+        plan = planner.solve(x, Stance.LEFT, gait.T_nom / 2)
+        if plan.rho_check is None:  # ALIP: check it against the MPC's first spec
+            from stlc.loco.mpc import DEFAULT_SPECS, bind_spec
+            from stlc.loco.riemannian import RiemannianBox
+
+            phi = bind_spec(DEFAULT_SPECS[0], gait, RiemannianBox.of(gait), plan.n_segments - 1)
+            plan = _with_check(plan, phi)
+        report = {"mode": "plan", **_plan_report(plan)}
+        if out_dir:
+            report["png"] = str(plots.plot_plan(plan, out_dir / "plan.png"))
+        _print(report, as_json, plan_lines(plan))
+        return 0 if plan.ok else 1
+    from stlc.loco.romsim import simulate
+
+    ep = simulate(planner, Push.parse(push) if push else None, steps_after=steps)
+    report = {
+        "mode": "stones" if stones is not None else "episode", "planner": ep.planner,
+        "push": push, "recovered": ep.recovered, "reason": ep.reason,
+        "keyframes": [{"step": k.step, "t": round(k.t, 4), "rho_riem": round(k.rho, 4)}
+                      for k in ep.keyframes],
+        "step_durations": _steps(ep), "n_solves": ep.n_solves, "fallbacks": ep.fallbacks,
+        "mean_solve_time": ep.solve_time / max(ep.n_solves, 1),
+    }  # fmt: skip
+    lines = [f"{ep.planner}: {'push ' + push if push else 'no push'} -> {ep.reason}",
+             "  keyframes (step: rho_riem): " + ", ".join(
+                 f"{k.step}: {k.rho:.3f}" for k in ep.keyframes),
+             "  step durations (s): " + ", ".join(f"{d:.3f}" for d in report["step_durations"]),
+             f"  {ep.n_solves} solves ({ep.fallbacks} fallbacks), mean "
+             f"{1000 * report['mean_solve_time']:.1f} ms"]  # fmt: skip
+    if stones is not None:
+        from stlc.loco.stones import foothold_sequence, footholds_on_stones
+
+        margins = stones.margin(foothold_sequence(ep))
+        report["on_stones"] = footholds_on_stones(ep, stones)
+        report["foothold_margins"] = np.round(margins, 4).tolist()
+        lines.append(f"  footholds on stones: on_stones robustness {report['on_stones']:.3f} "
+                     f"(margins {', '.join(f'{m:.2f}' for m in margins)})")  # fmt: skip
+    if out_dir:
+        if stones is not None:
+            png = plots.plot_stones_episode({ep.planner: ep}, stones, out_dir / "stones.png")
+        else:
+            png = plots.plot_episode(ep, out_dir / "episode.png")
+        report["png"] = str(png)
+    _print(report, as_json, lines)
+    return 0
+
+
+def plan_lines(plan: LocoPlan) -> list[str]:
+    """The human-readable report of one plan."""
+    rho = "-" if plan.rho is None else f"{plan.rho:.4f}"
+    return [
+        f"{plan.planner} [{plan.spec or 'no spec'}]: {plan.status} ({plan.message})",
+        f"  rho {rho} (optimiser), rho_check {plan.rho_check:.4f} (monitor)",
+        "  step durations T (s): " + ", ".join(f"{T:.3f}" for T in plan.T),
+        "  footholds (m, stance frame): " + ", ".join(
+            f"({f[0]:.3f}, {f[1]:.3f})" for f in plan.footholds[1:]),
+        f"  solve time {1000 * (plan.solve_time or 0):.1f} ms",
+    ]  # fmt: skip
+
+
+def _with_check(plan: LocoPlan, phi: Any) -> LocoPlan:
+    import dataclasses
+
+    return dataclasses.replace(plan, rho_check=float(phi.robustness(plan.signals())),
+                               spec=phi.name)  # fmt: skip
+
+
+def _print(report: dict[str, Any], as_json: bool, lines: list[str]) -> None:
+    if as_json:
+        print(json.dumps(report, indent=2, default=float))
+        return
+    for line in lines:
+        print(line)
+    if "png" in report:
+        print(f"  wrote {report['png']}")
