@@ -83,7 +83,7 @@ def summarize(rows: list[dict]) -> dict[tuple[str, int], dict[str, float]]:
     return out
 
 
-def plot(summary: dict, png: Path) -> Path:
+def plot(summary: dict, png: Path, specs: list[str] | None) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -104,7 +104,8 @@ def plot(summary: dict, png: Path) -> Path:
         ax.grid(True, which="both", alpha=0.3)
     axes[0].set_ylabel("ms")
     axes[0].legend()
-    fig.suptitle("STL-MPC planning time vs horizon (re-solves from pushed states)")
+    fig.suptitle("STL-MPC planning time vs horizon (re-solves from pushed states; specs "
+                 f"{', '.join(specs or ('mpc_each', 'mpc'))})")
     fig.tight_layout()
     png.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(png, dpi=110)
@@ -118,18 +119,22 @@ def main() -> None:
                     help="backend(s) (repeatable; default both)")
     ap.add_argument("--N", type=int, nargs="+", default=[1, 2, 3, 4, 5, 6], help="horizons")
     ap.add_argument("--push", action="append", help=f"pushes (default {', '.join(PUSHES)})")
+    ap.add_argument("--spec", nargs="+", metavar="NAME",
+                    help="the MPC's specs in priority order (default: StlMpc's, "
+                    "mpc_each then mpc; 'mpc' alone is the paper's phi_loco)")
     ap.add_argument("--out", type=Path, default=Path("out/mpc_timing"), help="output directory")
     args = ap.parse_args()
     backends = args.backend or ["smooth", "mip"]
     pushes = [Push.parse(p) for p in (args.push or PUSHES)]
     args.out.mkdir(parents=True, exist_ok=True)
-    csv_path = args.out / "mpc_timing.csv"
+    tag = "-" + "-".join([*backends, *(args.spec or [])])
+    csv_path = args.out / f"mpc_timing{tag}.csv"
     rows: list[dict] = []
     print(f"load average at start: {os.getloadavg()[0]:.2f} ({os.cpu_count()} cores)")
     for backend in backends:
         for N in args.N:
             start = time.perf_counter()
-            mpc = StlMpc(backend=backend, N=N)
+            mpc = StlMpc(backend=backend, N=N, spec=args.spec)
             for push in pushes:
                 for r in time_episode(mpc, push):
                     rows.append({"backend": backend, "N": N, **r})
@@ -163,7 +168,7 @@ def main() -> None:
             if ("smooth", N) in summary and ("mip", N) in summary:
                 r = summary[("mip", N)]["wall_median"] / summary[("smooth", N)]["wall_median"]
                 print(f"N = {N}: mip/smooth median wall time = {r:.1f}")
-    png = plot(summary, args.out / "mpc_timing.png")
+    png = plot(summary, args.out / f"mpc_timing{tag}.png", args.spec)
     print(f"\nwrote {csv_path} and {png}")
 
 

@@ -16,6 +16,7 @@ multipliers.
 
 from __future__ import annotations
 
+import os
 import time
 from typing import Any
 
@@ -132,6 +133,10 @@ class Backend:
         self.n_w = w.numel()
         objective = mpc.w * ca.sumsqr(U) - rho
         ipopt = {**IPOPT_OPTIONS, **mpc.options}
+        # CasADi's IPOPT plugin loads its own OpenBLAS with the first solver, which reads this
+        # then. Measured: a second BLAS thread only spins on these small KKT systems (the same
+        # wall time at twice the CPU time), so one is the default; set it to override.
+        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
         self.solver = ca.nlpsol("stl_mpc", "ipopt", {"x": w, "p": p, "f": objective, "g": G}, {
             "print_time": False, "error_on_fail": False,
             **{f"ipopt.{key}": value for key, value in ipopt.items()},
