@@ -6,11 +6,14 @@ A MuJoCo planner has ``plan(RomEstimate) -> GaitReference``. Two kinds:
   momentum with its own smooth swing path (the baseline of the experiments);
 - ``rom-alip``: the ROM planner :class:`stlc.loco.alip.AlipPlanner` run through
   :class:`RomPlanner`, which feeds any :class:`stlc.loco.plan.Planner` (the STL-MPC included)
-  the estimated ROM state and turns its :class:`~stlc.loco.plan.LocoPlan` into a reference.
+  the estimated ROM state and turns its :class:`~stlc.loco.plan.LocoPlan` into a reference;
+- ``rom-smooth-mpc``, ``rom-mip-mpc``: the STL-MPC (:class:`stlc.loco.mpc.StlMpc`) the same
+  way.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 
 from stlc.loco import alip as rom_alip
@@ -46,8 +49,23 @@ class RomPlanner:
         return self._last
 
 
+def _stl_mpc(backend: str) -> Callable[[GaitParams, tuple[float, float]], RomPlanner]:
+    """The STL-MPC (stlc.loco.mpc) through RomPlanner; its nominal gait (the Riemannian
+    region's centre) walks at the commanded forward speed."""
+
+    def make(gait: GaitParams, v: tuple[float, float]) -> RomPlanner:
+        from stlc.loco.mpc import StlMpc
+
+        walking = dataclasses.replace(gait, v_nom=v[0]) if v[0] > 0 else gait
+        return RomPlanner(StlMpc(backend=backend, gait=walking), gait)
+
+    return make
+
+
 #: Factories by name: (gait, commanded velocity (v_x, v_y)) -> planner.
 PLANNERS: dict[str, Callable[[GaitParams, tuple[float, float]], object]] = {
     "alip": lambda gait, v: AlipPlanner(gait, velocity=v),
     "rom-alip": lambda gait, v: RomPlanner(rom_alip.AlipPlanner(gait=gait, v_des=v), gait),
+    "rom-smooth-mpc": _stl_mpc("smooth"),
+    "rom-mip-mpc": _stl_mpc("mip"),
 }
