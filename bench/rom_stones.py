@@ -4,8 +4,9 @@ A seeded scenario (stlc.loco.stones.Stones.scenario: one stone under each nomina
 moved by random offsets and turned by random yaw) is walked in the closed ROM loop by the
 smooth and the MIP MPC planning for phi_loco' (mpc_each_stones, then mpc_stones). Prints, per
 backend, every foothold's normalised margin to its stone's edges and the exact monitor's
-robustness of ``on_stones`` over the executed footholds (> 0: every foothold on a stone),
-writes ``rom_stones.png`` and ``rom_stones.json``.
+robustness of ``on_stones`` over the executed footholds (> 0: every foothold on a stone), and
+how many footholds the ALIP baseline (which ignores the stones) misses; writes
+``rom_stones.png`` and ``rom_stones.json``.
 
     PYTHONPATH=. python bench/rom_stones.py --seed 0 --steps 6 --out out/rom_stones
 """
@@ -19,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from stlc.loco.alip import AlipPlanner
 from stlc.loco.mpc import StlMpc
 from stlc.loco.plots import plot_stones_episode
 from stlc.loco.romsim import simulate
@@ -53,6 +55,13 @@ def main() -> None:
               f"({'every foothold on a stone' if rho > 0 else 'OFF A STONE'}); margins "
               f"{', '.join(f'{m:.2f}' for m in margins)}; {ep.reason}; {ep.n_solves} solves, "
               f"{ep.fallbacks} fallbacks, {time.perf_counter() - start:.0f} s")  # fmt: skip
+    # the baseline, which knows nothing of the stones: how many footholds it misses
+    ep = simulate(AlipPlanner(), None, steps_after=args.steps)
+    margins = stones.margin(foothold_sequence(ep))
+    episodes["alip (no stones)"] = ep
+    report["alip"] = {"foothold_margins": margins.tolist(), "misses": int((margins <= 0).sum())}
+    print(f"alip (ignores the stones): misses {int((margins <= 0).sum())} of {len(margins)} "
+          "footholds")
     args.out.mkdir(parents=True, exist_ok=True)
     png = plot_stones_episode(episodes, stones, args.out / "rom_stones.png")
     (args.out / "rom_stones.json").write_text(json.dumps(report, indent=2) + "\n")

@@ -134,3 +134,29 @@ def test_module_entry_point():
     proc = subprocess.run([sys.executable, "-m", "stlc", "eval", EXAMPLE, "--signal", CSV],
                           capture_output=True, text=True, cwd=ROOT)
     assert proc.returncode == 0 and "(satisfied)" in proc.stdout
+
+
+def test_plan_loco_one_plan(capsys, tmp_path):
+    """`stlc plan --loco`: one plan from the nominal keyframe, printed and plotted."""
+    code, out, _ = run(capsys, "plan", "--loco", "--json", "--out", str(tmp_path))
+    report = json.loads(out)
+    assert code == 0 and report["mode"] == "plan" and report["planner"] == "smooth-mpc"
+    assert report["status"] == "optimal" and report["rho_check"] > 0
+    assert len(report["durations"]) == 3 and len(report["footholds"]) == 2
+    assert (tmp_path / "plan.png").stat().st_size > 10_000
+
+
+def test_plan_loco_episode_with_alip(capsys, tmp_path):
+    code, out, _ = run(capsys, "plan", "--loco", "--backend", "alip", "--push", "160@270:0",
+                       "--out", str(tmp_path))
+    assert code == 0 and "alip: push 160@270:0 -> recovered" in out
+    assert "keyframes (step: rho_riem)" in out and (tmp_path / "episode.png").exists()
+
+
+def test_plan_loco_errors(capsys):
+    code, _, err = run(capsys, "plan", "--push", "100@0:0")
+    assert code == 1 and "scenario file" in err
+    code, _, err = run(capsys, "plan", "--loco", "--backend", "alip", "--stones", "1")
+    assert code == 1 and "STL-MPC" in err
+    code, _, err = run(capsys, "plan", "--loco", "--push", "100@0")
+    assert code == 1 and "F@DEG:PHASE" in err

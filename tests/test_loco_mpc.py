@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 from stlc.loco.alip import AlipPlanner
-from stlc.loco.mpc import StlMpc, first_step_bounds, rollout, shift_plan
+from stlc.loco.mpc import StlMpc, first_step_bounds, load_specs, rollout, shift_plan, spec_params
 from stlc.loco.riemannian import RiemannianBox
 from stlc.loco.rom import GaitParams, NominalGait, Stance, mirror, reset, taylor_step
 from stlc.loco.romsim import simulate
-from stlc.loco.stones import foothold_sequence
+from stlc.loco.stones import Stones, foothold_sequence, footholds_on_stones
 
 GAIT = GaitParams()
 NOM = NominalGait.of(GAIT)
@@ -201,3 +201,33 @@ def test_bad_input_is_a_data_error(smooth):
         smooth.solve(np.full(9, np.nan), Stance.LEFT, 0.0)
     with pytest.raises(DataError, match="elapsed"):
         smooth.solve(NOM.state(Stance.LEFT, 0.0), Stance.LEFT, -1.0)
+
+
+def test_one_plan_puts_both_footholds_on_stones():
+    """phi_stones in one smooth plan: the nominal footholds miss these stones, the plan's land
+    on them (Stones.margin, an independent computation, and the monitor agree)."""
+    stones = Stones.scenario(seed=0, n=4)
+    start = np.array([0.0, -0.15, 0.0])  # the right foot, on stone 0
+    x = NOM.state(Stance.RIGHT, 0.0)
+    nominal = AlipPlanner(GAIT).solve(x, Stance.RIGHT, 0.0, foot=start)
+    assert stones.margin((nominal.origin + nominal.footholds)[1:]).min() < 0
+    mpc = StlMpc(stones=stones)
+    plan = mpc.solve(x, Stance.RIGHT, 0.0, foot=start)
+    feet = (plan.origin + plan.footholds)[1:]
+    assert plan.ok and plan.rho_check > 0 and stones.margin(feet).min() > 0.1
+    phi = load_specs().formula("stones", **spec_params(GAIT, BOX, mpc.N, stones))
+    assert phi.robustness(plan.signals()) == pytest.approx(stones.margin(feet).min(), abs=1e-9)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("backend", ["smooth", "mip"])
+def test_stepping_stone_walk(backend):
+    """Acceptance 5: the seeded scenario walked by both backends, every foothold on a stone
+    (checked by the monitor's on_stones on the executed footholds)."""
+    stones = Stones.scenario(seed=0, n=11)
+    ep = simulate(StlMpc(backend=backend, stones=stones), None, steps_after=6)
+    assert ep.fallbacks == 0
+    assert footholds_on_stones(ep, stones) > 0
+    assert stones.margin(foothold_sequence(ep)).min() > 0
+    baseline = simulate(AlipPlanner(GAIT), None, steps_after=6)
+    assert (stones.margin(foothold_sequence(baseline)) < 0).sum() >= 3

@@ -5,8 +5,9 @@ knots follow ``x+ = A(T^j) x + B(T^j) u`` (:func:`stlc.loco.rom.discrete_matrice
 for the full steps; T^0 (the remainder of the current step) is taken from a small candidate
 set, each candidate solved in turn and the plan with the best exact objective (rho_check - cost)
 kept. The candidates are the warm start's T^0 (the shifted previous plan's timing, or ALIP's
-T_nom - elapsed) and that value moved by each of ``T0_OFFSETS``, clipped into the bounds of
-T^0. docs/locomotion-mpc.md measures one candidate against three.
+T_nom - elapsed) and that value moved by each of ``T0_OFFSETS`` (``STONE_T0_OFFSETS`` on
+stepping stones), clipped into the bounds of T^0. docs/locomotion-mpc.md measures one
+candidate against three.
 
 Robustness is exact (``stlc.compile_mip``, big-M from the signal bounds below, which are also
 imposed on the variables so that M is valid), but the predicates that are not linear in the
@@ -47,7 +48,11 @@ from stlc.loco.rom import (
 )
 
 #: Offsets (s) of the T^0 candidates around the warm start's T^0; () solves one MILP.
+#: Measured (docs/locomotion-mpc.md): the nominal timing alone for push recovery; on stepping
+#: stones, whose footholds dictate the step lengths, it misses stones that three candidates
+#: reach, so STONE_T0_OFFSETS is the default when the MPC has stones.
 T0_OFFSETS: tuple[float, ...] = ()
+STONE_T0_OFFSETS: tuple[float, ...] = (-0.1, 0.1)
 
 #: Bounds of the knot states and inputs (imposed, and the source of big-M): far outside
 #: anything a plan within the legs' reach needs.
@@ -73,7 +78,8 @@ class Backend:
         self.gait = mpc.gait
         self.K, self.S = mpc.gait.knots, mpc.N + 1
         self.legs = mpc.legs(stance)
-        self.offsets = tuple(mpc.options.get("T0_offsets", T0_OFFSETS))
+        default = T0_OFFSETS if mpc.stones is None else STONE_T0_OFFSETS
+        self.offsets = tuple(mpc.options.get("T0_offsets", default))
         self.encoding = mpc.options.get("encoding", "standard")
         self.time_limit = mpc.options.get("time_limit")
         self.solver = mpc.options.get("solver", "HIGHS")
@@ -186,7 +192,7 @@ class Backend:
         xs = np.asarray(X.value).reshape(S, K + 1, N_STATE)
         us = np.asarray(U.value).reshape(S, K, N_INPUT)
         return LocoPlan(x=xs, u=us, T=T, stance=self.legs, status=out.status, message=message,
-                        rho=float(enc.rho.value)), message  # fmt: skip
+                        rho=float(enc.rho.value), origin=origin), message  # fmt: skip
 
     def _collision_free(self, plan: LocoPlan) -> bool:
         """Whether a plan satisfies the collision constraint (7) (trivially without one)."""

@@ -80,14 +80,16 @@ class Stones:
         n: int = 10,
         gait: GaitParams | None = None,
         start: tuple[float, float] = (0.0, -0.15),
-        size: tuple[float, float] = (0.1, 0.08),
-        offset: float = 0.04,
+        size: tuple[float, float] = (0.07, 0.06),
+        offset: float = 0.1,
         yaw: float = 0.5,
     ) -> Stones:
         """One stone under each of the next ``n`` nominal footholds after the stance foot at
         ``start`` (world, a right foot: the first stone is for the left foot), each moved by a
         uniform random offset of up to ``offset`` (m) per axis and turned by up to ``yaw``
-        (rad); ``size`` = (hx, hy) half-sizes. The stance foot's own stone comes first."""
+        (rad); ``size`` = (hx, hy) half-sizes. The offsets exceed the half-sizes, so a walker
+        that ignores the stones misses many (ALIP misses 3-6 of 9 footholds on seeds 0-2).
+        The stance foot's own stone comes first."""
         g = gait or GaitParams()
         rng = np.random.default_rng(seed)
         L, W = NominalGait.of(g).step_length, g.step_width
