@@ -90,11 +90,11 @@ class _Failing:
     def reset(self):
         self.calls = 0
 
-    def solve(self, x, stance, elapsed):
+    def solve(self, x, stance, elapsed, foot=None):
         self.calls += 1
         if self.fail_after is not None and self.calls > self.fail_after:
             raise DataError("solver exploded")
-        plan = self.inner.solve(x, stance, elapsed)
+        plan = self.inner.solve(x, stance, elapsed, foot)
         return replace(plan, status="fallback", T=plan.T * self.stretch)
 
 
