@@ -1,0 +1,365 @@
+"""The STL-MPC of Walking-by-Logic (paper eq. 4-9) on the ROM, with either backend.
+
+Over the rest of the current step and N further steps (S = N + 1 segments of K knots, the
+plan layout of :mod:`stlc.loco.plan`) it solves::
+
+    min_{X, U, T}  w sum_i ||u_i||^2 - rho(phi, y)                              (4)
+    s.t.  x^j_{k+1} = taylor_step(x^j_k, u^j_k, T^j)      within each segment    (5)
+          x^{j+1}_0 = reset(x^j_K)                        at each touchdown      (6)
+          g(x_i) >= eps                     every knot but the measured one (optional)  (7)
+          T_min <= T^j <= T_max  (T^0: the remainder, see :func:`first_step_bounds`)  (8)
+          x^0_0 = measured state;  p_sw,z = 0 at every touchdown (the guard)     (9)
+
+and pins the swing-foot height to ``swing_height * swing_profile(phase)`` at every other knot
+(the ROM has no ground; the same profile as the ALIP baseline, so the two differ only where
+they decide). phi is a spec of ``specs/loco.stl`` / ``specs/stones.stl`` (default ``mpc``:
+phi_loco within the legs' reach), bound once with the numbers of :class:`GaitParams`,
+:class:`~stlc.loco.riemannian.Margins` and the stones: the backends see nothing of locomotion.
+
+Backends (the modules :mod:`stlc.loco.mpc_smooth` and :mod:`stlc.loco.mpc_mip`):
+
+- ``"smooth"``: IPOPT on the smooth robustness rho~ (``stlc.compile_smooth``), T free. The NLP
+  is built once per stance leg of segment 0 and re-solved with the measured state, the elapsed
+  time and the stance foot's world position as parameters, warm-started from the shifted
+  previous plan (and its multipliers).
+- ``"mip"``: the exact robustness as a mixed-integer linear program (``stlc.compile_mip``),
+  T fixed (see that module), the nonlinear predicates (sigma, zeta, reach) and the collision
+  function linearised at the shifted previous plan.
+
+Every plan is checked by the exact monitor: ``rho_check`` is the robustness of the same bound
+formula on the plan's signals (:meth:`LocoPlan.signals`). A solve that fails returns the
+shifted previous plan with ``status="fallback"`` (or the ALIP plan when there is none); an
+unrecoverable state gives the least-violating plan (rho < 0), never an exception.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import math
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from stlc.errors import DataError
+from stlc.formula import Formula
+from stlc.loco.alip import AlipPlanner
+from stlc.loco.plan import LocoPlan
+from stlc.loco.riemannian import Margins, RiemannianBox
+from stlc.loco.rom import N_STATE, GaitParams, Stance, discrete_matrices, reset
+from stlc.loco.stones import Stones
+
+#: The locomotion specs (stones.stl includes loco.stl, so one file has every name).
+SPEC_FILE = Path(__file__).resolve().parents[1] / "specs" / "stones.stl"
+
+#: Backend name -> module with a ``Backend(mpc, stance)`` class (see :class:`StlMpc`).
+BACKENDS = {"smooth": "stlc.loco.mpc_smooth", "mip": "stlc.loco.mpc_mip"}
+
+#: Unit of the reach predicate (m): (reach - |p_com|) / REACH_MARGIN near the bound, so it is
+#: ~4 on the nominal gait and only binds within a few centimetres of the legs' reach.
+REACH_MARGIN = 0.1
+
+#: The MPC's specs in priority order (see :class:`StlMpc`): every planned step's keyframe
+#: inside the region, else the paper's phi_loco (the last step's), both within the reach.
+DEFAULT_SPECS = ("mpc_each", "mpc")
+#: The same on stepping stones.
+STONE_SPECS = ("mpc_each_stones", "mpc_stones")
+
+#: The collision threshold eps of constraint (7) (m), the paper's value.
+COLLISION_EPS = 0.03
+
+_FLIP_U = np.array([1.0, -1.0, 1.0])
+
+
+@dataclass
+class Result:
+    """What a backend's ``solve`` returns: the plan (None if the solve failed: the MPC then
+    falls back) and the solver's words."""
+
+    plan: LocoPlan | None
+    message: str
+
+
+@cache
+def load_specs() -> Any:
+    """The parsed ``specs/stones.stl`` (with loco.stl), read once."""
+    from stlc.lang import load
+
+    return load(SPEC_FILE)
+
+
+def spec_params(
+    gait: GaitParams,
+    box: RiemannianBox,
+    n_steps: int,
+    stones: Stones | None = None,
+    reach_margin: float = REACH_MARGIN,
+) -> dict[str, Any]:
+    """The parameter values of the locomotion specs for a gait, a region and a horizon."""
+    params: dict[str, Any] = {"N": n_steps, "K": gait.knots, "reach": gait.reach,
+                              "reach_margin": reach_margin, **box.spec_params()}  # fmt: skip
+    if stones is not None:
+        params.update(stones.spec_params())
+    return params
+
+
+def bind_spec(
+    name: str,
+    gait: GaitParams,
+    box: RiemannianBox,
+    n_steps: int,
+    stones: Stones | None = None,
+    reach_margin: float = REACH_MARGIN,
+) -> Formula:
+    """The spec ``name`` of the locomotion specs bound for this gait, region and horizon."""
+    return load_specs().formula(name, **spec_params(gait, box, n_steps, stones, reach_margin))
+
+
+def first_step_bounds(elapsed: float, gait: GaitParams, bounds: tuple[float, float]) -> tuple[
+        float, float]:  # fmt: skip
+    """Bounds on T^0, the remaining time of the current step, after ``elapsed`` seconds.
+
+    The step must last between T_min and T_max in all: T^0 in [T_min - elapsed, T_max -
+    elapsed], and at least half a nominal knot (a touchdown cannot be planned for now). A step
+    already longer than T_max may still end within half a knot.
+    """
+    floor = gait.dt_nom / 2
+    lo, hi = max(bounds[0] - elapsed, floor), max(bounds[1] - elapsed, floor)
+    return lo, hi
+
+
+def rollout(x: np.ndarray, u: np.ndarray, T: np.ndarray, gait: GaitParams) -> np.ndarray:
+    """(S, K+1, 9) knot states of the MPC's model (Taylor knots, resets) from ``x`` under the
+    inputs ``u`` (S, K, 3) and durations ``T``: a guess that satisfies eq. 5-6 exactly."""
+    S, K = u.shape[0], u.shape[1]
+    xs = np.empty((S, K + 1, N_STATE))
+    for j in range(S):
+        A, B = discrete_matrices(float(T[j]), gait)
+        xs[j, 0] = x if j == 0 else reset(xs[j - 1, K])
+        for k in range(K):
+            xs[j, k + 1] = A @ xs[j, k] + B @ u[j, k]
+    return xs
+
+
+def shift_plan(
+    prev: LocoPlan, x: np.ndarray, stance: Stance, elapsed: float,
+    bounds0: tuple[float, float], gait: GaitParams,
+) -> LocoPlan | None:  # fmt: skip
+    """The previous plan moved to the present: the warm start of a re-solve and the fallback.
+
+    The previous plan's footholds are kept. Within the same step, segment 0's swing path is
+    resampled from ``elapsed`` on; after a touchdown the segments move up by one and the last
+    one repeats the previous last step mirrored to the other leg (one period of the gait
+    later). Each swing path is then blended (linearly over its knots, its touchdown point
+    fixed) to start where the foot is: at the measured position, or where the previous touchdown
+    left it. The CoM is rolled out from the measured state under these swing velocities
+    (:func:`rollout`), so the guess satisfies eq. 5-6 exactly. None when the previous plan does
+    not reach the present (another stance leg, or time ran back).
+    """
+    K, S = prev.knots, prev.n_segments
+    sw, Ts = prev.x[..., 6:9].copy(), prev.T.copy()
+    origin = prev.origin.copy()
+    if stance is prev.stance[0] and elapsed >= prev.elapsed - 1e-9:
+        tau, legs = elapsed - prev.elapsed, prev.stance
+    elif S > 1 and stance is prev.stance[1]:
+        tau, legs = elapsed, (*prev.stance[1:], prev.stance[-1].other)
+        origin = origin + prev.footholds[1]
+        sw = np.concatenate([sw[1:], (sw[-1] * _FLIP_U)[None]])
+        Ts = np.append(Ts[1:], Ts[-1])
+        # Nothing in the specs reads where the old plan's last step landed (nothing follows
+        # it), so the plan leaves that foot where it is; now a step follows it: aim both it
+        # and the new last step like the step before, mirrored (the periodic gait).
+        for j in range(max(S - 2, 1), S):
+            k = np.arange(K + 1)[:, None] / K
+            sw[j, :, :2] = sw[j, 0, :2] + k * (sw[j - 1, K, :2] * _FLIP_U[:2] - sw[j, 0, :2])
+    else:
+        return None
+    T_new = float(np.clip(Ts[0] - tau, *bounds0))
+    t_old = np.arange(K + 1) * Ts[0] / K
+    t_new = np.minimum(tau + np.arange(K + 1) * T_new / K, t_old[-1])
+    sw[0] = np.stack([np.interp(t_new, t_old, sw[0, :, i]) for i in range(3)], axis=1)
+    Ts[0] = T_new
+    fade = (1.0 - np.arange(K + 1) / K)[:, None]
+    for j in range(S):
+        start = x[6:9] if j == 0 else -sw[j - 1, K]
+        sw[j] += fade * (start - sw[j, 0])
+        sw[j, K, 2] = 0.0  # the guard
+    us = np.diff(sw, axis=1) / (Ts / K)[:, None, None]
+    return dataclasses.replace(prev, x=rollout(x, us, Ts, gait), u=us, T=Ts, stance=legs,
+                               elapsed=elapsed, origin=origin, status="shifted", rho=None,
+                               rho_check=None, solve_time=None, message="")  # fmt: skip
+
+
+class StlMpc:
+    """The STL-MPC planner (see the module docstring); a :class:`~stlc.loco.plan.Planner`.
+
+    ``spec`` names a spec of the locomotion specs, or several in priority order (default
+    :data:`DEFAULT_SPECS`, or :data:`STONE_SPECS` when ``stones`` are given): each solve plans
+    for the first, and moves on to the next only when the plan for the current one does not
+    satisfy it (rho_check <= 0), so the plan is for the strongest spec that could be met, or
+    the least-violating plan of the last. ``N`` steps after the current one, ``knots`` per
+    step (default ``gait.knots``), ``w`` the input weight of eq. 4, ``T_bounds`` (T_min,
+    T_max) (default the gait's). ``collision`` is any function g(x) -> vector of distances
+    (CasADi-callable on a 9-vector state of a LEFT-stance step; right-stance knots are
+    mirrored first) constrained to g >= ``eps`` at every knot. ``k`` and ``method`` set the
+    smooth robustness; ``options`` go to the backend (smooth: IPOPT options; mip: see
+    :mod:`stlc.loco.mpc_mip`).
+    """
+
+    def __init__(
+        self,
+        spec: str | Sequence[str] | None = None,
+        backend: str = "smooth",
+        N: int = 2,
+        knots: int | None = None,
+        w: float = 0.01,
+        T_bounds: tuple[float, float] | None = None,
+        collision: Callable[[Any], Any] | None = None,
+        eps: float = COLLISION_EPS,
+        gait: GaitParams | None = None,
+        margins: Margins | None = None,
+        stones: Stones | None = None,
+        k: float = 10.0,
+        method: str = "lse",
+        reach_margin: float = REACH_MARGIN,
+        options: Mapping[str, Any] | None = None,
+        name: str | None = None,
+    ) -> None:
+        if backend not in BACKENDS:
+            raise DataError(f"unknown MPC backend {backend!r}; choose one of "
+                            f"{', '.join(BACKENDS)}")  # fmt: skip
+        if int(N) != N or N < 1:
+            raise DataError(f"StlMpc: N must be an integer >= 1, got {N}")
+        gait = gait or GaitParams()
+        if knots is not None and knots != gait.knots:
+            gait = dataclasses.replace(gait, knots=int(knots))
+        self.gait, self.N, self.w = gait, int(N), float(w)
+        self.T_bounds = (gait.T_min, gait.T_max) if T_bounds is None else tuple(
+            float(b) for b in T_bounds)  # fmt: skip
+        if not 0 < self.T_bounds[0] <= self.T_bounds[1]:
+            raise DataError(f"StlMpc: T_bounds must satisfy 0 < T_min <= T_max, got "
+                            f"{self.T_bounds}")  # fmt: skip
+        self.box = RiemannianBox.of(gait, margins)
+        self.stones = stones
+        if spec is None:
+            spec = STONE_SPECS if stones is not None else DEFAULT_SPECS
+        self.specs = (spec,) if isinstance(spec, str) else tuple(spec)
+        if not self.specs:
+            raise DataError("StlMpc: give at least one spec")
+        self.formulas = {name: bind_spec(name, gait, self.box, self.N, stones, reach_margin)
+                         for name in self.specs}  # fmt: skip
+        self.collision, self.eps = collision, float(eps)
+        self.k, self.method = float(k), method
+        self.backend = backend
+        self.options = dict(options or {})
+        self.name = name or f"{backend}-mpc"
+        self._module = importlib.import_module(BACKENDS[backend])
+        self._problems: dict[tuple[str, Stance], Any] = {}
+        self._prev: LocoPlan | None = None
+
+    @property
+    def formula(self) -> Formula:
+        """The first (strongest) of the MPC's bound specs."""
+        return self.formulas[self.specs[0]]
+
+    # ------------------------------------------------------------------ Planner
+    def reset(self) -> None:
+        """Forget the previous plan (the warm start) before a new episode."""
+        self._prev = None
+
+    def solve(
+        self, x: np.ndarray, stance: Stance, elapsed: float, foot: np.ndarray | None = None
+    ) -> LocoPlan:
+        """Plan from the ROM state ``x`` (stance frame), the stance leg and the time elapsed
+        since its touchdown; ``foot`` is the stance foot's world position (only specs over
+        world positions, the stones, read it; default the origin)."""
+        x = np.asarray(x, dtype=float).reshape(-1)
+        if x.shape != (N_STATE,) or not np.all(np.isfinite(x)):
+            raise DataError(f"StlMpc.solve: the state must be {N_STATE} finite numbers, got {x}")
+        if not (math.isfinite(elapsed) and elapsed >= 0):
+            raise DataError(f"StlMpc.solve: elapsed must be a time >= 0, got {elapsed}")
+        origin = np.zeros(3) if foot is None else np.asarray(foot, dtype=float).reshape(-1)
+        if origin.size == 2:
+            origin = np.append(origin, 0.0)
+        start = time.perf_counter()
+        bounds0 = first_step_bounds(elapsed, self.gait, self.T_bounds)
+        prev = self._prev
+        shifted = None if prev is None else shift_plan(prev, x, stance, elapsed, bounds0,
+                                                       self.gait)  # fmt: skip
+        if shifted is not None:
+            shifted = dataclasses.replace(shifted, origin=origin)
+        starts = [s for s in (shifted, self.alip_guess(x, stance, elapsed, origin, bounds0))
+                  if s is not None]  # fmt: skip
+        chosen: LocoPlan | None = None
+        messages = []
+        for name in self.specs:
+            formula = self.formulas[name]
+            guess = max(starts, key=lambda s: self.check(s, formula))
+            problem = self._problems.get((name, stance))
+            if problem is None:
+                problem = self._problems[(name, stance)] = self._module.Backend(
+                    self, stance, formula)  # fmt: skip
+            continuing = (guess is shifted and prev is not None and prev.ok
+                          and prev.spec == name and prev.stance[0] is stance
+                          and elapsed > prev.elapsed)  # fmt: skip
+            result = problem.solve(x, elapsed, origin, guess, bounds0, continuing)
+            messages.append(f"{name}: {result.message}")
+            if result.plan is None:
+                continue
+            plan = dataclasses.replace(result.plan, planner=self.name, elapsed=elapsed,
+                                       origin=origin, stance=guess.stance, spec=name)  # fmt: skip
+            plan = dataclasses.replace(plan, rho_check=self.check(plan, formula))
+            chosen = plan
+            if plan.rho_check > 0:
+                break
+            starts.append(plan)
+        message = "; ".join(messages)
+        if chosen is None:  # every solve failed
+            base = shifted or starts[-1]
+            chosen = dataclasses.replace(base, status="fallback", planner=self.name,
+                                         spec=self.specs[-1], rho=None)  # fmt: skip
+            chosen = dataclasses.replace(chosen, rho_check=self.check(chosen,
+                                         self.formulas[self.specs[-1]]))  # fmt: skip
+        chosen = dataclasses.replace(chosen, message=message,
+                                     solve_time=time.perf_counter() - start)  # fmt: skip
+        self._prev = chosen
+        return chosen
+
+    # ------------------------------------------------------------------ helpers
+    def check(self, plan: LocoPlan, formula: Formula | None = None) -> float:
+        """The exact monitor's robustness of a bound spec (default: the plan's own spec, else
+        the first) on ``plan``."""
+        if formula is None:
+            formula = self.formulas.get(plan.spec, self.formula)
+        return float(formula.robustness(plan.signals()))
+
+    def legs(self, stance: Stance) -> tuple[Stance, ...]:
+        """Stance leg of each segment when segment 0 is ``stance``."""
+        out = [stance]
+        for _ in range(self.N):
+            out.append(out[-1].other)
+        return tuple(out)
+
+    def alip_guess(self, x: np.ndarray, stance: Stance, elapsed: float, origin: np.ndarray,
+                   bounds0: tuple[float, float]) -> LocoPlan:  # fmt: skip
+        """The ALIP baseline's plan from this state (its remaining time clipped into the
+        bounds of T^0): the initial guess when there is no previous plan."""
+        g = self.gait
+        t_rem = float(np.clip(g.T_nom - elapsed, *bounds0))
+        T_nom = float(np.clip(g.T_nom, *self.T_bounds))
+        alip_gait = dataclasses.replace(g, T_nom=elapsed + t_rem, T_min=min(g.T_min, T_nom),
+                                        T_max=max(g.T_max, elapsed + t_rem))  # fmt: skip
+        first = AlipPlanner(alip_gait, n_steps=0).solve(x, stance, elapsed)
+        rest = AlipPlanner(dataclasses.replace(g, T_nom=T_nom), n_steps=self.N - 1).solve(
+            reset(first.x[0, -1]), stance.other, 0.0)
+        # the exact flow's states (a Taylor rollout of the ALIP footholds would drift away from
+        # the gait within a few steps: the LIPM is unstable); eq. 5 holds to about a millimetre
+        return LocoPlan(x=np.concatenate([first.x, rest.x]), u=np.concatenate([first.u, rest.u]),
+                        T=np.concatenate([first.T, rest.T]), stance=self.legs(stance),
+                        elapsed=elapsed, planner=self.name, status="alip",
+                        origin=origin)  # fmt: skip
