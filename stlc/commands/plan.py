@@ -2,7 +2,7 @@
 and with ``--out DIR`` write plan.csv, plan.png and plan.json there.
 
 ``stlc plan --loco [--backend smooth|mip|alip] [--push F@DEG:PHASE] [--stones SEED]
-[--steps N] [--out DIR]``: the STL-MPC on the walking ROM (stlc.loco.cli): one plan from the
+[--steps N] [--out DIR]``: the STL-MPC on the walking ROM (stlc.commands.plan_loco): one plan from the
 nominal keyframe, or one closed-loop ROM episode with a push or over stepping stones."""
 
 from __future__ import annotations
@@ -54,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
     if args.loco:
         if args.scenario is not None:
             raise DataError("stlc plan --loco takes no scenario file")
-        from stlc.loco.cli import run_loco
+        from stlc.commands.plan_loco import run_loco
 
         return run_loco(args.backend or "smooth", args.push, args.out, args.stones,
                         args.steps, args.json)  # fmt: skip

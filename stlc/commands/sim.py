@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 import os
 
-HELP = "walk Cassie in MuJoCo (ALIP planner + whole-body controller), optionally pushed"
+HELP = "walk Cassie in MuJoCo (a planner + the whole-body controller), optionally pushed"
 
 
 def _floats(text: str) -> list[float]:
@@ -25,8 +25,9 @@ def _floats(text: str) -> list[float]:
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--controller", default="alip", metavar="NAME",
-                   help="planner: alip (the baseline, default) or rom-alip (the ROM planner "
-                        "through the adapter the STL-MPC uses)")  # fmt: skip
+                   help="planner: alip (the baseline, default), rom-alip (the ROM planner "
+                        "through the adapter the STL-MPC uses), rom-smooth-mpc or rom-mip-mpc "
+                        "(the STL-MPC)")  # fmt: skip
     p.add_argument("--duration", type=float, default=20.0, metavar="S",
                    help="simulated time in seconds (default: 20)")  # fmt: skip
     p.add_argument("--speed", type=float, default=0.0, metavar="V",
