@@ -2,8 +2,8 @@
 and with ``--out DIR`` write plan.csv, plan.png and plan.json there.
 
 ``stlc plan --loco [--backend smooth|mip|alip] [--push F@DEG:PHASE] [--stones SEED]
-[--steps N] [--out DIR]``: the STL-MPC on the walking ROM (stlc.commands.plan_loco): one plan from the
-nominal keyframe, or one closed-loop ROM episode with a push or over stepping stones."""
+[--steps N] [--out DIR]``: the STL-MPC on the walking ROM (stlc.commands.plan_loco): one plan
+from the nominal keyframe, or one closed-loop ROM episode with a push or over stepping stones."""
 
 from __future__ import annotations
 
