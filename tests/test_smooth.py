@@ -11,7 +11,7 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from stlc.backends.smooth import compile_smooth
+from stlc.backends.smooth import compile_smooth, compile_smooth_lifted
 from stlc.core import (
     Always,
     And,
@@ -350,3 +350,46 @@ def test_block_windows_equal_direct_sums(method):
         smooth.DIRECT_WINDOW = old
     assert blocks == pytest.approx(direct, rel=1e-12)
     assert blocks != pytest.approx(Formula(node, SIGNALS).robustness(sig), abs=1e-3)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.one_of(st.tuples(cases(max_bound=8), st.just("lse")),
+                 st.tuples(cases(max_bound=8, ops=NNF_OPS), st.just("sound"))),
+       st.sampled_from([2, 5]))  # fmt: skip
+def test_lifted_equals_compile_smooth_at_its_values(case_method, min_terms):
+    # At the lifted variables' values the constraints hold and rho is compile_smooth's rho~;
+    # the constraints' Jacobian is non-singular in the lifted variables (each r_j enters its
+    # own constraint with a non-zero derivative and later ones only through their operands).
+    (node, sig), method = case_method
+    length = len(sig["x"])
+    syms = {s: ca.SX.sym(s, length) for s in SIGNALS}
+    phi = Formula(node, SIGNALS)
+    lifted = compile_smooth_lifted(phi, syms, method=method, k=4.0, min_terms=min_terms)
+    fn = ca.Function("f", [*syms.values(), lifted.variables],
+                     [lifted.rho, lifted.constraints])  # fmt: skip
+    values = ca.Function("v", [*syms.values()], [lifted.values])(sig["x"], sig["y"])
+    rho, g = fn(sig["x"], sig["y"], values)
+    expected = compile_smooth(phi, sig, method=method, k=4.0)
+    assert float(rho) == pytest.approx(expected, rel=1e-9, abs=1e-9)
+    if lifted.variables.numel():
+        assert float(ca.mmax(ca.fabs(g))) < 1e-9
+        jac = ca.Function("j", [*syms.values(), lifted.variables],
+                          [ca.jacobian(lifted.constraints, lifted.variables)])  # fmt: skip
+        J = np.array(jac(sig["x"], sig["y"], values))
+        assert np.all(np.abs(np.diag(J)) > 0) and np.allclose(np.triu(J, 1), 0)
+
+
+def test_lifting_makes_the_hessian_sparse():
+    # always over the whole horizon at t = 0: one min~ over T terms has a dense T x T Hessian;
+    # lifted, the Hessian of the Lagrangian has one entry per operand plus the r row/column.
+    T = 60
+    x = ca.SX.sym("x", T)
+    phi = Formula(Always(0, None, Pred(Apply("*", (X, X)), "<=", Num(4.0))), SIGNALS)
+    dense = compile_smooth(phi, {"x": x, "y": ca.SX.zeros(T)}, k=10.0)
+    lifted = compile_smooth_lifted(phi, {"x": x, "y": ca.SX.zeros(T)}, k=10.0)
+    assert lifted.variables.numel() == 1
+    w = ca.vertcat(x, lifted.variables)
+    lam = ca.SX.sym("lam", lifted.constraints.numel())
+    lagrangian = lifted.rho + ca.dot(lam, lifted.constraints)
+    assert ca.hessian(dense, x)[0].nnz() == T * T
+    assert ca.hessian(lagrangian, w)[0].nnz() <= 3 * T + 1

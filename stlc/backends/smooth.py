@@ -44,6 +44,7 @@ import math
 import operator
 import time
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
@@ -124,10 +125,11 @@ class _SmoothMax:
     exactly, and all of it works elementwise on SX vectors.
     """
 
-    def __init__(self, k: Any, sign: int, boltzmann: bool) -> None:
+    def __init__(self, k: Any, sign: int, boltzmann: bool, lifter: Lifter | None = None) -> None:
         self.k = k
         self.sign = sign
         self.boltzmann = boltzmann
+        self.lifter = None if boltzmann else lifter  # only log-sum-exp operators are lifted
         self.absorbing = sign  # the status that decides the extremum: +inf for a max
         self.identity = -sign  # the status that drops out: -inf for a max
 
@@ -208,7 +210,12 @@ class _SmoothMax:
         w = int(max(f_idx - s_idx + 1, default=0))
         if len(spans) == 1:
             s, f = spans[0]
-            value = self._reduce(v[s : f + 1]) if status[0] == 0 else ca.SX(0.0)
+            if status[0] != 0:
+                value = ca.SX(0.0)
+            elif self.lifter is not None and f - s + 1 >= self.lifter.min_terms:
+                value = self.lifter.lift(self, v[s : f + 1])
+            else:
+                value = self._reduce(v[s : f + 1])
             return _items(value, status)
         if w <= DIRECT_WINDOW:
             agg = None
@@ -264,6 +271,42 @@ def _infinite(x: Any) -> bool:
     return isinstance(x, float) and math.isinf(x)
 
 
+#: Largest exponent in a lifted constraint (exp(50) ~ 5e21: far from overflow).
+EXPONENT_CAP = 50.0
+
+
+class Lifter:
+    """Lifting of long log-sum-exp reductions (:func:`compile_smooth_lifted`).
+
+    The Hessian of max~(a_1..a_m) is dense in the variables of all m operands (its rank-one
+    part), so a max~ over a whole horizon makes the KKT matrix of an NLP dense in all knots.
+    Lifted, the reduction becomes a variable r with the equality constraint
+    ``sum_i exp(k (a_i - r)) - 1 = 0`` (oriented values; r = max~(a) exactly), whose Hessian
+    has one block per operand: sparse. ``values`` holds each r as the smooth expression of
+    the signals (earlier lifted variables substituted), to start a solver consistently.
+    """
+
+    def __init__(self, min_terms: int) -> None:
+        self.min_terms = min_terms
+        self.variables: list[ca.SX] = []
+        self.constraints: list[ca.SX] = []
+        self.values: list[ca.SX] = []
+
+    def lift(self, op: _SmoothMax, v: ca.SX) -> ca.SX:
+        """The lifted smooth extremum of the oriented vector ``v``, in value space."""
+        exact = op.sign * op._reduce(v)  # oriented, in terms of earlier lifted variables
+        if self.variables:
+            exact = ca.substitute(exact, ca.vertcat(*self.variables), ca.vertcat(*self.values))
+        r = ca.SX.sym(f"lift_{len(self.variables)}")
+        self.variables.append(r)
+        # Feasible points have every exponent <= 0; the cap only keeps trial points far from
+        # them (a solver's long step in r) finite, where the constraint is violated anyway.
+        exponent = ca.fmin(op.k * (v - r), EXPONENT_CAP)
+        self.constraints.append(ca.sum1(ca.exp(exponent)) - 1.0)
+        self.values.append(exact)
+        return r if op.sign > 0 else -r
+
+
 # ----------------------------------------------------------------------------- the algebra
 
 
@@ -278,13 +321,14 @@ class SmoothAlgebra:
         k: Any,
         method: str,
         scale_of: Callable[[Pred], Any],
+        lifter: Lifter | None = None,
     ) -> None:
         self.signals = signals
         self.length = length
         self.scale_of = scale_of
         self.method = method
-        self.min = _SmoothMax(k, -1, boltzmann=False)
-        self.max = _SmoothMax(k, +1, boltzmann=method == "sound")
+        self.min = _SmoothMax(k, -1, boltzmann=False, lifter=lifter)
+        self.max = _SmoothMax(k, +1, boltzmann=method == "sound", lifter=lifter)
         self.lse_max = _SmoothMax(k, +1, boltzmann=False)
         self.boltzmann_min = _SmoothMax(k, -1, boltzmann=True)
 
@@ -527,6 +571,53 @@ def compile_smooth(
     its original), or a callable predicate -> unit (None: 1). Scaling changes rho but not
     its sign. The signals must cover the formula's horizon (T >= horizon + 1).
     """
+    return _compile(formula, signals, dt, method, k, scale, None)
+
+
+#: Window reductions of at least this many operands are lifted by compile_smooth_lifted.
+LIFT_MIN_TERMS = 12
+
+
+@dataclass(frozen=True)
+class LiftedRobustness:
+    """Smooth robustness with its long reductions lifted (:func:`compile_smooth_lifted`).
+
+    ``rho`` depends on the signals and on ``variables``; it equals compile_smooth's rho~
+    wherever ``constraints == 0``, and ``values`` (the variables as functions of the signals)
+    satisfy them. An NLP adds ``variables`` to its decision variables, ``constraints == 0``
+    to its constraints, and starts the variables at ``values`` of its initial guess.
+    """
+
+    rho: ca.SX
+    variables: ca.SX
+    constraints: ca.SX
+    values: ca.SX
+
+
+def compile_smooth_lifted(
+    formula: Formula | Node,
+    signals: Mapping[str, Any],
+    dt: float = 1.0,
+    method: str = "lse",
+    k: Any = 10.0,
+    scale: Scale = None,
+    min_terms: int = LIFT_MIN_TERMS,
+) -> LiftedRobustness:
+    """:func:`compile_smooth` for NLPs over long horizons: every log-sum-exp window reduction
+    of at least ``min_terms`` operands at one time (``always`` / ``eventually`` evaluated at
+    a single t, such as the whole-horizon windows at t = 0) becomes a variable and an equality
+    constraint (:class:`Lifter`), so the Hessian stays sparse. Boltzmann means (the max of
+    ``"sound"``) are not lifted. SX signals only."""
+    if any(isinstance(v, ca.MX) for v in signals.values()):
+        raise DataError("compile_smooth_lifted takes SX signals (MX: use compile_smooth)")
+    lifter = Lifter(min_terms)
+    rho = _compile(formula, signals, dt, method, k, scale, lifter)
+    parts = (lifter.variables, lifter.constraints, lifter.values)
+    return LiftedRobustness(ca.SX(rho), *(ca.SX(ca.vertcat(*x)) for x in parts))
+
+
+def _compile(formula: Formula | Node, signals: Mapping[str, Any], dt: float, method: str,
+             k: Any, scale: Scale, lifter: Lifter | None) -> Any:  # fmt: skip
     phi = formula if isinstance(formula, Formula) else Formula(
         formula, tuple(sorted(formula_signals(formula))))
     if method not in METHODS:
@@ -551,7 +642,8 @@ def compile_smooth(
             f"signal too short: robustness at t = 0 of spec '{phi.name}' needs {need} "
             f"samples (horizon + 1), got {length}"
         )
-    alg = SmoothAlgebra(env, length, _positive(k, "k", inputs), method, _scaler(scale, inputs))
+    alg = SmoothAlgebra(env, length, _positive(k, "k", inputs), method, _scaler(scale, inputs),
+                        lifter)  # fmt: skip
     rho = evaluate(node, alg, 0, 0, dt)[0]
     return inputs.result(rho)
 

@@ -23,7 +23,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from stlc.backends.smooth import compile_smooth
+from stlc.backends.smooth import compile_smooth_lifted
 from stlc.errors import DataError
 from stlc.loco.mpc import Result
 from stlc.loco.plan import LocoPlan
@@ -119,13 +119,16 @@ class Backend:
         signals["foot_y"] = ca.vertcat(*[feet[j][1] for j in seg])
         used = {s: signals[s] for s in formula.signals if s in signals}
         t = time.perf_counter()
-        rho = compile_smooth(formula, used, method=mpc.method, k=sharp)
-        if isinstance(rho, float):
-            raise DataError(f"spec '{formula.name}' has the constant robustness {rho}")
-        rho = ca.cse(ca.SX(rho))
+        lifted = compile_smooth_lifted(formula, used, method=mpc.method, k=sharp)
+        if lifted.rho.is_constant():
+            raise DataError(f"spec '{formula.name}' has a constant robustness")
+        rho = ca.cse(lifted.rho)
         self.compile_time = time.perf_counter() - t
-        w = ca.vertcat(ca.vec(X), ca.vec(U), T)
+        base = ca.vertcat(ca.vec(X), ca.vec(U), T)
+        self.n_base = base.numel()
+        w = ca.vertcat(base, lifted.variables)
         p = ca.vertcat(x0, elapsed, origin, sharp)
+        eq.append(lifted.constraints)
         G = ca.vertcat(*eq, *ineq)
         n_eq = sum(e.numel() for e in eq)
         self.lbg = np.concatenate([np.zeros(n_eq), np.zeros(G.numel() - n_eq)])
@@ -142,6 +145,8 @@ class Backend:
             **{f"ipopt.{key}": value for key, value in ipopt.items()},
         })  # fmt: skip
         self.rho_fn = ca.Function("rho", [w, p], [rho])
+        # the lifted variables' values at a point of the base variables (a consistent start)
+        self.lift_fn = ca.Function("lift", [base, p], [lifted.values])
         self.sizes = {"variables": int(w.numel()), "constraints": int(G.numel()),
                       "rho_nodes": int(ca.n_nodes(rho))}  # fmt: skip
         self.k = mpc.k
@@ -151,11 +156,15 @@ class Backend:
     def _pack(self, plan: LocoPlan) -> np.ndarray:
         return np.concatenate([plan.x.reshape(-1), plan.u.reshape(-1), plan.T])
 
+    def _start(self, base: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """A starting point: the base variables and the lifted ones consistent with them."""
+        return np.concatenate([base, np.asarray(self.lift_fn(base, p)).reshape(-1)])
+
     def _unpack(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         K, S = self.K, self.S
         nx, nu = S * (K + 1) * N_STATE, S * K * N_INPUT
         return (w[:nx].reshape(S, K + 1, N_STATE), w[nx:nx + nu].reshape(S, K, N_INPUT),
-                w[nx + nu:])  # fmt: skip
+                w[nx + nu:self.n_base])  # fmt: skip
 
     def solve(self, x: np.ndarray, elapsed: float, origin: np.ndarray, guess: LocoPlan,
               bounds0: tuple[float, float], continuing: bool) -> Result:  # fmt: skip
@@ -165,17 +174,21 @@ class Backend:
         S = self.S
         lbx = np.full(self.n_w, -np.inf)
         ubx = np.full(self.n_w, np.inf)
-        lbx[-S:] = [bounds0[0]] + [self.T_bounds[0]] * (S - 1)
-        ubx[-S:] = [bounds0[1]] + [self.T_bounds[1]] * (S - 1)
+        T = slice(self.n_base - S, self.n_base)
+        lbx[T] = [bounds0[0]] + [self.T_bounds[0]] * (S - 1)
+        ubx[T] = [bounds0[1]] + [self.T_bounds[1]] * (S - 1)
         p = np.concatenate([x, [elapsed], origin[:2], [self.k]])
-        args = {"x0": np.clip(self._pack(guess), lbx, ubx), "p": p, "lbx": lbx, "ubx": ubx,
-                "lbg": self.lbg, "ubg": self.ubg}  # fmt: skip
+        args = {"x0": self._start(np.clip(self._pack(guess), lbx[:self.n_base],
+                                          ubx[:self.n_base]), p),
+                "p": p, "lbx": lbx, "ubx": ubx, "lbg": self.lbg, "ubg": self.ubg}  # fmt: skip
         if continuing and self._lam is not None:
             args["lam_x0"], args["lam_g0"] = self._lam
         sol, kept, message = self._run(args)
         if kept is None:  # k-continuation: the soft k = 1 problem first, then k again from it
-            soft = self._run({**args, "p": np.append(p[:-1], CONTINUATION_K)})[0]
-            sol, kept, retry = self._run({**args, "x0": sol_x(soft)})
+            soft_p = np.append(p[:-1], CONTINUATION_K)
+            soft = self._run({**args, "p": soft_p,
+                              "x0": self._start(args["x0"][:self.n_base], soft_p)})[0]
+            sol, kept, retry = self._run({**args, "x0": self._start(sol_x(soft)[:self.n_base], p)})
             message += f"; after k = {CONTINUATION_K:g} first: {retry}"
         w = sol_x(sol)
         if kept is None or not np.all(np.isfinite(w)):
