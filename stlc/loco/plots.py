@@ -25,6 +25,16 @@ def _pyplot():
     return plt
 
 
+def _save(fig, png_path: str | Path) -> Path:
+    """Lay out, write and close a figure; the PNG's path."""
+    fig.tight_layout()
+    path = Path(png_path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    _pyplot().close(fig)
+    return path
+
+
 def plot_push_grid(rows: Iterable[dict[str, str]], png_path: str | Path, title: str = "") -> Path:
     """Polar plot of the largest recovered force per direction, one panel per phase and one
     curve per planner (0 deg = forward at the top, 90 deg = the robot's left, as in Fig. 6)."""
@@ -49,12 +59,7 @@ def plot_push_grid(rows: Iterable[dict[str, str]], png_path: str | Path, title: 
         ax.set_title(f"s = {phase:.0%}")
     axes[0][0].legend(loc="lower left", bbox_to_anchor=(-0.15, -0.15))
     fig.suptitle(title or "largest recovered push (N, 0.1 s) during left stance")
-    fig.tight_layout()
-    path = Path(png_path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, png_path)
 
 
 def plot_episode(ep: Episode, png_path: str | Path) -> Path:
@@ -91,12 +96,7 @@ def plot_episode(ep: Episode, png_path: str | Path) -> Path:
         ax.set_xlabel(f"p_com_{'xy'[i]} (m)")
         ax.set_ylabel(f"v_com_{'xy'[i]} (m/s)")
         ax.set_title(f"{name} phase portrait (keyframes: green inside)", fontsize=9)
-    fig.tight_layout()
-    path = Path(png_path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, png_path)
 
 
 def _stones(ax, stones) -> None:
@@ -135,12 +135,7 @@ def plot_plan(plan: LocoPlan, png_path: str | Path, stones: Stones | None = None
     side.set_ylabel("m")
     side.set_title("T = " + ", ".join(f"{T:.3f}" for T in plan.T) + " s", fontsize=9)
     side.legend(loc="best", fontsize=8)
-    fig.tight_layout()
-    path = Path(png_path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, png_path)
 
 
 def plot_stones_episode(episodes: dict[str, Episode], stones: Stones, png_path: str | Path
@@ -165,9 +160,4 @@ def plot_stones_episode(episodes: dict[str, Episode], stones: Stones, png_path: 
         ax.set_title(f"{name}: {ep.reason}; smallest foothold margin {margin.min():.3f}",
                      fontsize=9)  # fmt: skip
     axes[-1, 0].set_xlabel("x (m)")
-    fig.tight_layout()
-    path = Path(png_path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, png_path)
