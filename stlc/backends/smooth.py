@@ -271,8 +271,19 @@ def _infinite(x: Any) -> bool:
     return isinstance(x, float) and math.isinf(x)
 
 
-#: Largest exponent in a lifted constraint (exp(50) ~ 5e21: far from overflow).
-EXPONENT_CAP = 50.0
+#: Above this exponent a lifted constraint continues exp linearly (see _capped_exp).
+EXPONENT_CAP = 10.0
+
+
+def _capped_exp(z: ca.SX) -> ca.SX:
+    """exp(z) up to EXPONENT_CAP, then its tangent line there (C1, increasing).
+
+    Feasible points of a lifted constraint have every exponent <= 0; trial points far from
+    them (a solver's long step in r) then keep finite values and derivatives of moderate
+    size (with exp itself, 1e20-sized Jacobian entries made IPOPT's steps NaN)."""
+    top = math.exp(EXPONENT_CAP)
+    return ca.if_else(z <= EXPONENT_CAP, ca.exp(ca.fmin(z, EXPONENT_CAP)),
+                      top * (1.0 + z - EXPONENT_CAP))  # fmt: skip
 
 
 class Lifter:
@@ -299,10 +310,7 @@ class Lifter:
             exact = ca.substitute(exact, ca.vertcat(*self.variables), ca.vertcat(*self.values))
         r = ca.SX.sym(f"lift_{len(self.variables)}")
         self.variables.append(r)
-        # Feasible points have every exponent <= 0; the cap only keeps trial points far from
-        # them (a solver's long step in r) finite, where the constraint is violated anyway.
-        exponent = ca.fmin(op.k * (v - r), EXPONENT_CAP)
-        self.constraints.append(ca.sum1(ca.exp(exponent)) - 1.0)
+        self.constraints.append(ca.sum1(_capped_exp(op.k * (v - r))) - 1.0)
         self.values.append(exact)
         return r if op.sign > 0 else -r
 

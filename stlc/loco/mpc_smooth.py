@@ -141,7 +141,8 @@ class Backend:
         # wall time at twice the CPU time), so one is the default; set it to override.
         os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
         self.solver = ca.nlpsol("stl_mpc", "ipopt", {"x": w, "p": p, "f": objective, "g": G}, {
-            "print_time": False, "error_on_fail": False,
+            # IPOPT cuts back a step whose trial point fails to evaluate (a NaN): not an error
+            "print_time": False, "error_on_fail": False, "show_eval_warnings": False,
             **{f"ipopt.{key}": value for key, value in ipopt.items()},
         })  # fmt: skip
         self.rho_fn = ca.Function("rho", [w, p], [rho])
