@@ -160,3 +160,9 @@ def test_plan_loco_errors(capsys):
     assert code == 1 and "STL-MPC" in err
     code, _, err = run(capsys, "plan", "--loco", "--push", "100@0")
     assert code == 1 and "F@DEG:PHASE" in err
+    code, _, err = run(capsys, "plan", "--loco", "--stones", "-1")
+    assert code == 1 and "non-negative" in err
+    code, _, err = run(capsys, "plan", "--loco", "--steps", "1", "--push", "100@0:0")
+    assert code == 1 and "at least 2 steps" in err
+    code, _, err = run(capsys, "plan", "--loco", "--backend", "foo")
+    assert code == 1 and "unknown backend 'foo'" in err

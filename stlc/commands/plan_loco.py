@@ -72,7 +72,13 @@ def run_loco(
     from stlc.loco import plots
     from stlc.loco.push import Push
     from stlc.loco.rom import GaitParams, NominalGait, Stance
+    from stlc.loco.romsim import RECOVER_BY
 
+    if steps < RECOVER_BY:
+        raise DataError(f"--steps {steps}: an episode needs at least {RECOVER_BY} steps after "
+                        "the pushed one (the recovery test looks at step 2)")  # fmt: skip
+    if stones_seed is not None and stones_seed < 0:
+        raise DataError(f"--stones {stones_seed}: the seed must be a non-negative integer")
     stones = None
     if stones_seed is not None:
         from stlc.loco.stones import Stones

@@ -44,6 +44,9 @@ from stlc.loco.rom import GaitParams, NominalGait, Stance, flow, switch
 
 _ZERO_U = np.zeros(3)
 
+#: The paper's recovery criterion: the keyframe back inside the region within two steps.
+RECOVER_BY = 2
+
 
 @dataclass(frozen=True)
 class Keyframe:
@@ -132,7 +135,7 @@ def simulate(
     gait: GaitParams | None = None,
     box: RiemannianBox | None = None,
     steps_after: int = 3,
-    recover_by: int = 2,
+    recover_by: int = RECOVER_BY,
 ) -> Episode:
     """Run one episode: a warm-up step, the pushed left-stance step 0, ``steps_after`` steps.
 
