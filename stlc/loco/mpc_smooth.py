@@ -5,7 +5,9 @@ step durations T^j. Constraints: the initial state, the Taylor dynamics (eq. 5, 
 T), the reset maps (eq. 6), the guard and the swing-height profile (eq. 9 and the module
 docstring of :mod:`stlc.loco.mpc`), the collision function (eq. 7) when given, the duration
 bounds (eq. 8, as variable bounds). Objective: w sum ||u||^2 - rho~, with rho~ the smooth
-robustness of the MPC's bound formula (``stlc.compile_smooth``) on the knot signal.
+robustness of the MPC's bound formula on the knot signal, its windows over the whole horizon
+lifted (``stlc.backends.smooth.compile_smooth_lifted``: one more variable and one sparse
+equality each, so that the Hessian is not dense over all knots).
 
 The NLP is built once per stance leg of segment 0 (the stance pattern fixes the ``side``
 signal and which knots the collision function sees mirrored); the measured state, the elapsed
