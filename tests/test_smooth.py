@@ -8,7 +8,7 @@ import math
 import casadi as ca
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
 from stlc.backends.smooth import compile_smooth, compile_smooth_lifted
@@ -356,6 +356,8 @@ def test_block_windows_equal_direct_sums(method):
 @given(st.one_of(st.tuples(cases(max_bound=8), st.just("lse")),
                  st.tuples(cases(max_bound=8, ops=NNF_OPS), st.just("sound"))),
        st.sampled_from([2, 5]))  # fmt: skip
+@example(((Always(0, 1, Iff(Const(False), Const(False))), {"x": np.zeros(2), "y": np.zeros(2)}),
+          "lse"), 2)  # a lifted window over constants: rho is a symbol though no signal is
 def test_lifted_equals_compile_smooth_at_its_values(case_method, min_terms):
     # At the lifted variables' values the constraints hold and rho is compile_smooth's rho~;
     # the constraints' Jacobian is non-singular in the lifted variables (each r_j enters its

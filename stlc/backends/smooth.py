@@ -654,7 +654,8 @@ def _compile(formula: Formula | Node, signals: Mapping[str, Any], dt: float, met
     alg = SmoothAlgebra(env, length, _positive(k, "k", inputs), method, _scaler(scale, inputs),
                         lifter)  # fmt: skip
     rho = evaluate(node, alg, 0, 0, dt)[0]
-    return inputs.result(rho)
+    # lifted variables are symbols even where no signal is (a formula of constants)
+    return ca.SX(rho) if lifter is not None else inputs.result(rho)
 
 
 # ------------------------------------------------------------------------------ planning
