@@ -23,7 +23,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from stlc.errors import SpecError
+from stlc.errors import DataError, SpecError
 
 
 @dataclass(frozen=True)
@@ -331,6 +331,17 @@ def formula_signals(node: Node) -> set[str]:
     for p in predicates(node):
         out |= signals_of(p.lhs) | signals_of(p.rhs)
     return out
+
+
+def signals_needed(node: Node, given: Mapping[str, Any], context: str) -> list[str]:
+    """The signals a formula reads, sorted; a DataError naming any that ``given`` lacks
+    (``context`` says for what, e.g. "spec 'main'")."""
+    used = sorted(formula_signals(node))
+    missing = [s for s in used if s not in given]
+    if missing:
+        raise DataError(f"missing signal(s) {', '.join(missing)} for {context} "
+                        f"(given: {', '.join(map(str, given)) or 'none'})")  # fmt: skip
+    return used
 
 
 

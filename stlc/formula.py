@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from stlc.core import Node, formula_signals
+from stlc.core import Node, formula_signals, signals_needed
 from stlc.errors import DataError
 from stlc.monitor import NumpyAlgebra
 from stlc.robustness import evaluate, horizon
@@ -66,12 +66,7 @@ class Formula:
         """Validate and convert the input to {name: float array (T,)}."""
         used = formula_signals(self.node)
         if isinstance(signals, Mapping):
-            missing = sorted(used - set(signals))
-            if missing:
-                raise DataError(
-                    f"missing signal(s) {', '.join(missing)} for spec '{self.name}' "
-                    f"(given: {', '.join(map(str, signals)) or 'none'})"
-                )
+            signals_needed(self.node, signals, f"spec '{self.name}'")
             # Signals the formula does not read still fix the length of a constant formula.
             arrays = {k: np.asarray(signals[k], dtype=float) for k in (used or set(signals))}
         else:

@@ -66,7 +66,7 @@ from stlc.core import (
     Pred,
     Until,
     affine_form,
-    formula_signals,
+    signals_needed,
     signals_of,
     spec_error,
 )
@@ -608,13 +608,7 @@ def _signal_expressions(node: Node, signals: Mapping[str, Any]) -> tuple[list[st
     """The signals the formula reads as cvxpy expressions of one common shape (T,)."""
     if not isinstance(signals, Mapping):
         raise DataError("signals must map each signal name to a cvxpy expression of shape (T,)")
-    used = sorted(formula_signals(node))
-    missing = [s for s in used if s not in signals]
-    if missing:
-        raise DataError(
-            f"missing signal(s) {', '.join(missing)} for compile_mip (given: "
-            f"{', '.join(map(str, signals)) or 'none'})"
-        )
+    used = signals_needed(node, signals, "compile_mip")
     exprs = {}
     for s in used:
         e = signals[s]

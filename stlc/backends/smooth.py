@@ -59,6 +59,7 @@ from stlc.core import (
     Pred,
     Signal,
     formula_signals,
+    signals_needed,
 )
 from stlc.core import negation_normal_form as nnf
 from stlc.errors import DataError
@@ -634,13 +635,7 @@ def _compile(formula: Formula | Node, signals: Mapping[str, Any], dt: float, met
     need = phi.horizon(dt) + 1
     node = nnf(phi.node) if method == "sound" else phi.node
     inputs = _Inputs()
-    used = sorted(formula_signals(node))
-    missing = [s for s in used if s not in signals]
-    if missing:
-        raise DataError(
-            f"missing signal(s) {', '.join(missing)} for spec '{phi.name}' "
-            f"(given: {', '.join(map(str, signals)) or 'none'})"
-        )
+    used = signals_needed(node, signals, f"spec '{phi.name}'")
     env = {s: _vector(signals[s], s, inputs) for s in used}
     lengths = {s: v.numel() for s, v in env.items()}
     if len(set(lengths.values())) > 1:
