@@ -93,10 +93,16 @@ def _read_highs(raw: dict[str, Any]) -> tuple[str, str, bool, dict[str, Any]]:
     if status in ("kInfeasible", "kUnboundedOrInfeasible"):
         return "infeasible", message, False, stats
     if status == "kTimeLimit":
-        kind = "feasible" if has_solution else "time_limit"
-        detail = "best solution so far" if has_solution else "no feasible solution found"
-        return kind, f"{message} (time limit reached, {detail})", has_solution, stats
+        return _time_limit(message, has_solution, stats)
     return "error", message, False, stats
+
+
+def _time_limit(message: str, has_solution: bool, stats: dict[str, Any]
+                ) -> tuple[str, str, bool, dict[str, Any]]:  # fmt: skip
+    """The outcome of a solve stopped by its time limit, with or without a solution."""
+    kind = "feasible" if has_solution else "time_limit"
+    detail = "best solution so far" if has_solution else "no feasible solution found"
+    return kind, f"{message} (time limit reached, {detail})", has_solution, stats
 
 
 def _read_scip(raw: dict[str, Any]) -> tuple[str, str, bool, dict[str, Any]]:
@@ -114,9 +120,7 @@ def _read_scip(raw: dict[str, Any]) -> tuple[str, str, bool, dict[str, Any]]:
     if status in ("infeasible", "inforunbd"):
         return "infeasible", message, False, stats
     if status == "timelimit":
-        kind = "feasible" if has_solution else "time_limit"
-        detail = "best solution so far" if has_solution else "no feasible solution found"
-        return kind, f"{message} (time limit reached, {detail})", has_solution, stats
+        return _time_limit(message, has_solution, stats)
     return "error", message, False, stats
 
 
