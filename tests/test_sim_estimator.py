@@ -27,7 +27,7 @@ def test_positions_match_the_rom_state_of_the_initial_pose(scene, stance):
     nom = NominalGait.of(gait).state(stance, 0.0)
     np.testing.assert_allclose(est.p_com, nom[0:3], atol=1e-5)
     np.testing.assert_allclose(est.p_sw, nom[6:9], atol=1e-5)
-    np.testing.assert_allclose(est.x, np.concatenate([est.p_com, est.v_com, est.p_sw]))
+    np.testing.assert_allclose(est.x, np.concatenate([est.p_com, est.v_lip, est.p_sw]))
     # the stance foot stands on the floor: its capsule touches z = 0
     assert est.origin[2] == pytest.approx(scene.foot_radius, abs=1e-9)
 
@@ -68,6 +68,26 @@ def test_velocities_and_angular_momentum_against_independent_computations(scene)
         L += m.body_mass[b] * np.cross(d.xipos[b] - est.origin, vel[3:])
         L += R @ np.diag(m.body_inertia[b]) @ R.T @ vel[:3]
     np.testing.assert_allclose(est.L, L, atol=1e-9)
+
+
+def test_lipm_velocity_is_the_com_velocity_of_a_translating_point_mass_at_height_h(scene):
+    """v_lip = (L_y, -L_x, 0) / (m h): for a robot that only translates (no joint or base
+    rotation speeds) with its CoM h above the stance foot, L = m p x v, so v_lip is the CoM
+    velocity; a rotating robot's v_lip is not."""
+    m, d, r = scene.model, scene.data, scene.robot
+    gait = GaitParams(mass=r.mass, v_nom=0.3)
+    scene.reset_on_gait(gait)
+    d.qvel[:] = 0.0
+    d.qvel[r.free_dof : r.free_dof + 3] = [0.37, -0.21, 0.0]
+    mujoco.mj_forward(m, d)
+    est = Estimator(scene, StepClock(Stance.LEFT, 0.0, 0.4), height=gait.h).estimate()
+    assert est.p_com[2] == pytest.approx(gait.h, abs=1e-5)
+    np.testing.assert_allclose(est.v_com, [0.37, -0.21, 0.0], atol=1e-9)
+    np.testing.assert_allclose(est.v_lip, [0.37, -0.21, 0.0], atol=1e-5)
+    d.qvel[r.free_dof + 3 : r.free_dof + 6] = [0.0, 0.5, 0.0]  # pitching: L_com != 0
+    mujoco.mj_forward(m, d)
+    est = Estimator(scene, StepClock(Stance.LEFT, 0.0, 0.4), height=gait.h).estimate()
+    assert abs(est.v_lip[0] - est.v_com[0]) > 0.01
 
 
 def test_step_clock_switches_on_the_planned_time_or_a_heavy_early_contact():

@@ -4,7 +4,14 @@ import numpy as np
 import pytest
 
 from stlc.errors import DataError
-from stlc.loco.reference import GaitReference, SwingTrajectory, quintic, swing_knots
+from stlc.loco.reference import (
+    GaitReference,
+    SwingShape,
+    SwingTrajectory,
+    quintic,
+    reference_from_plan,
+    swing_knots,
+)
 from stlc.loco.rom import Stance
 
 
@@ -59,10 +66,20 @@ def test_quintic_meets_its_boundary_states():
     )
 
 
+def test_quintic_meets_moving_end_states():
+    rng = np.random.default_rng(4)
+    p0, v0, a0, pf, vf, af = (rng.normal(size=2) for _ in range(6))
+    D = 0.29
+    p, v, a = quintic(p0, v0, a0, pf, D, np.array([0.0, D]), vf=vf, af=af)
+    np.testing.assert_allclose(p, [p0, pf], atol=1e-12)
+    np.testing.assert_allclose(v, [v0, vf], atol=1e-11)
+    np.testing.assert_allclose(a, [a0, af], atol=1e-9)
+
+
 def test_swing_path_lifts_off_rises_and_lands_moving_down():
     lift, foot = np.array([-0.1, -0.3, 0.0]), np.array([0.12, -0.28, 0.0])
-    tr = swing_knots(lift, foot, 1.0, 1.4, 1.0, height=0.1, touchdown_speed=0.2,
-                     liftoff_speed=1.0, knots=41)  # fmt: skip
+    tr = swing_knots(lift, foot, 1.0, 1.4, 1.0, SwingShape(0.1, liftoff_speed=1.0,
+                     touchdown_speed=0.2), knots=41)
     p0, v0, _ = tr.at(1.0)
     np.testing.assert_allclose(p0, lift, atol=1e-12)
     assert v0[2] == pytest.approx(0.0)  # holding before the first knot
@@ -75,10 +92,10 @@ def test_swing_path_lifts_off_rises_and_lands_moving_down():
 
 def test_replanning_from_the_previous_reference_is_continuous():
     lift = np.array([-0.1, -0.3, 0.0])
-    first = swing_knots(lift, np.array([0.1, -0.3, 0.0]), 0.0, 0.4, 0.0, 0.1, 0.2)
+    shape = SwingShape(0.1, liftoff_speed=0.0, touchdown_speed=0.2)
+    first = swing_knots(lift, np.array([0.1, -0.3, 0.0]), 0.0, 0.4, 0.0, shape)
     state = first.at(0.23)
-    second = swing_knots(lift, np.array([0.25, -0.45, 0.0]), 0.0, 0.4, 0.23, 0.1, 0.2,
-                         start=state)  # fmt: skip
+    second = swing_knots(lift, np.array([0.25, -0.45, 0.0]), 0.0, 0.4, 0.23, shape, start=state)
     p, v, _ = second.at(0.23 + 1e-12)
     np.testing.assert_allclose(p[:2], state[0][:2], atol=1e-9)
     np.testing.assert_allclose(v[:2], state[1][:2], atol=1e-8)
@@ -94,12 +111,11 @@ def test_bad_references_are_data_errors():
     with pytest.raises(DataError, match="increase"):
         SwingTrajectory(np.array([0.0, 0.0]), np.zeros((2, 3)), np.zeros((2, 3)))
     with pytest.raises(DataError, match="precedes"):
-        swing_knots(np.zeros(3), np.zeros(3), 1.0, 0.5, 1.0, 0.1, 0.2)
+        swing_knots(np.zeros(3), np.zeros(3), 1.0, 0.5, 1.0, SwingShape())
 
 
 def test_a_rom_plan_becomes_a_reference_with_its_knots_and_footholds():
     from stlc.loco.alip import AlipPlanner
-    from stlc.loco.reference import reference_from_plan
     from stlc.loco.rom import GaitParams, NominalGait
 
     gait = GaitParams()
@@ -118,3 +134,41 @@ def test_a_rom_plan_becomes_a_reference_with_its_knots_and_footholds():
     # between knots the velocity is the plan's input on that interval, to Hermite accuracy
     mid = ref.swing.at(2.0 + 2.5 * plan.T[0] / K)[1]
     np.testing.assert_allclose(mid[:2], plan.u[0, 2, :2], rtol=0.05, atol=1e-3)
+
+
+def test_an_executable_reference_continues_the_last_one_and_lands_at_rest():
+    """reference_from_plan with a SwingShape: from the previous reference's (p, v, a) at the
+    re-plan, over the plan's foothold at rest at the planned touchdown, the controller's vertical
+    profile from the step's lift-off (checked against vertical_profile and finite differences)."""
+    from stlc.loco.alip import AlipPlanner
+    from stlc.loco.reference import vertical_profile
+    from stlc.loco.rom import GaitParams, NominalGait
+
+    gait = GaitParams()
+    shape = SwingShape(height=gait.swing_height)
+    elapsed, t0 = 0.12, 5.0
+    x = NominalGait.of(gait).state(Stance.LEFT, elapsed)
+    plan = AlipPlanner(gait=gait).solve(x, Stance.LEFT, elapsed)
+    start = (x[6:9] + np.array([0.0, 0.0, 0.01]), np.array([0.9, 0.1, 0.3]), np.array([2.0, -1.0, 0.5]))
+    ref = reference_from_plan(plan, t0, gait.h, shape=shape, start=start, z_liftoff=0.0)
+    p, v, _ = ref.swing.at(t0 + 1e-12)
+    np.testing.assert_allclose(p[:2], start[0][:2], atol=1e-9)
+    np.testing.assert_allclose(v[:2], start[1][:2], atol=1e-6)
+    t1 = ref.touchdown_time
+    p, v, _ = ref.swing.at(t1)
+    np.testing.assert_allclose(p, plan.footholds[1], atol=1e-12)
+    np.testing.assert_allclose(v[:2], 0.0, atol=1e-12)  # over the foothold at rest
+    T = elapsed + plan.T[0]
+    ts = np.linspace(t0, t1, 7)
+    z, vz = vertical_profile(ts, t0 - elapsed, T, 0.0, 0.0, shape)
+    np.testing.assert_allclose([ref.swing.at(t)[0][2] for t in ts[1:-1]], z[1:-1], atol=2e-4)
+    assert vz[-1] == pytest.approx(-shape.touchdown_speed)
+    assert vertical_profile(np.array([t0 - elapsed]), t0 - elapsed, T, 0.0, 0.0, shape)[1][0] \
+        == pytest.approx(shape.liftoff_speed)
+    for t in np.linspace(t0 + 0.01, t1 - 0.01, 9):  # the sampled path is smooth
+        np.testing.assert_allclose(ref.swing.at(t)[1], _fd(lambda s: ref.swing.at(s)[0], t),
+                                   atol=1e-4)
+    # with no start given, the path starts where the plan does, at the plan's velocity
+    own = reference_from_plan(plan, t0, gait.h, shape=shape)
+    np.testing.assert_allclose(own.swing.at(t0 + 1e-12)[1][:2], plan.u[0, 0, :2], rtol=0.05,
+                               atol=1e-3)

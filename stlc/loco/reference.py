@@ -122,22 +122,57 @@ class GaitReference:
 
 
 def quintic(
-    p0: np.ndarray, v0: np.ndarray, a0: np.ndarray, pf: np.ndarray, duration: float, tau: np.ndarray
+    p0: np.ndarray, v0: np.ndarray, a0: np.ndarray, pf: np.ndarray, duration: float,
+    tau: np.ndarray, vf: np.ndarray | float = 0.0, af: np.ndarray | float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The quintic from (p0, v0, a0) at 0 to (pf, 0, 0) at ``duration``, sampled at ``tau``:
-    positions, velocities, accelerations, each (len(tau), dim). The minimum-jerk path between
-    those boundary states."""
+    """The quintic from (p0, v0, a0) at 0 to (pf, vf, af) at ``duration`` (default: at rest),
+    sampled at ``tau``: positions, velocities, accelerations, each (len(tau), dim). The
+    minimum-jerk path between those boundary states."""
     D = duration
-    p0, v0, a0, pf = (np.atleast_1d(np.asarray(x, dtype=float)) for x in (p0, v0, a0, pf))
+    p0, v0, a0, pf, vf, af = (np.atleast_1d(np.asarray(x, dtype=float))
+                              for x in (p0, v0, a0, pf, vf, af))
     dp = pf - p0
-    c3 = (20 * dp - (12 * v0 + 3 * a0 * D) * D) / (2 * D**3)
-    c4 = (-30 * dp + (16 * v0 + 3 * a0 * D) * D) / (2 * D**4)
-    c5 = (12 * dp - (6 * v0 + a0 * D) * D) / (2 * D**5)
+    c3 = (20 * dp - (8 * vf + 12 * v0) * D - (3 * a0 - af) * D**2) / (2 * D**3)
+    c4 = (-30 * dp + (14 * vf + 16 * v0) * D + (3 * a0 - 2 * af) * D**2) / (2 * D**4)
+    c5 = (12 * dp - 6 * (vf + v0) * D - (a0 - af) * D**2) / (2 * D**5)
     x = np.asarray(tau, dtype=float)[:, None]
     pos = p0 + v0 * x + a0 / 2 * x**2 + c3 * x**3 + c4 * x**4 + c5 * x**5
     vel = v0 + a0 * x + 3 * c3 * x**2 + 4 * c4 * x**3 + 5 * c5 * x**4
     acc = a0 + 6 * c3 * x + 12 * c4 * x**2 + 20 * c5 * x**3
     return pos, vel, acc
+
+
+@dataclass(frozen=True)
+class SwingShape:
+    """How the controller moves a swing foot between planned footholds, the same for every
+    planner: apex clearance ``height`` (m), lift-off speed ``liftoff_speed`` and touchdown speed
+    ``touchdown_speed`` (m/s, up and down). See :func:`vertical_profile`."""
+
+    height: float = 0.1
+    liftoff_speed: float = 1.0
+    touchdown_speed: float = 0.2
+
+
+def vertical_profile(t: np.ndarray, t_liftoff: float, T: float, z0: float, zf: float,
+                     shape: SwingShape) -> tuple[np.ndarray, np.ndarray]:
+    """Swing-foot height and vertical speed at times ``t`` of a step lifting off at
+    ``t_liftoff`` from height ``z0`` and touching down ``T`` later at ``zf``; with the phase
+    s = (t - t_liftoff)/T::
+
+        p_z(s) = z0 + (zf - z0) b(s) + height sin^2(pi s) + v_td T s^2 (1 - s)
+                 + v_lo T s (1 - s)^4,        b(s) = 3 s^2 - 2 s^3
+
+    zero at lift-off and touchdown, apex ~``height`` (:func:`stlc.loco.rom.swing_profile`),
+    leaving the ground at ``liftoff_speed`` (the old stance foot unloads at once instead of
+    dragging: a lingering double support costs the angular momentum the planners rely on) and
+    arriving at ``-touchdown_speed`` (a firm contact even if the ground is a little low)."""
+    s = (np.asarray(t, dtype=float) - t_liftoff) / T
+    b, db = 3 * s**2 - 2 * s**3, (6 * s - 6 * s**2) / T
+    v_td, v_lo, dz, h = shape.touchdown_speed, shape.liftoff_speed, zf - z0, shape.height
+    z = z0 + dz * b + h * swing_profile(s) + v_td * T * s**2 * (1 - s) + v_lo * T * s * (1 - s) ** 4
+    vz = (dz * db + h * np.pi * np.sin(2 * np.pi * s) / T + v_td * (2 * s - 3 * s**2)
+          + v_lo * (1 - s) ** 3 * (1 - 5 * s))
+    return z, vz
 
 
 def swing_knots(
@@ -146,9 +181,7 @@ def swing_knots(
     t_liftoff: float,
     t_touchdown: float,
     t_now: float,
-    height: float,
-    touchdown_speed: float,
-    liftoff_speed: float = 0.0,
+    shape: SwingShape,
     start: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
     knots: int = 8,
 ) -> SwingTrajectory:
@@ -157,16 +190,7 @@ def swing_knots(
     Horizontal: the :func:`quintic` from ``start`` = (position, velocity, acceleration) at
     ``t_now`` (a re-plan continues the previous reference smoothly, however far the foothold
     moved) or, without ``start``, from ``liftoff`` at rest at ``t_liftoff``; it arrives at rest.
-    Vertical, with phase s = (t - t_liftoff)/T, T = t_touchdown - t_liftoff, a fixed profile::
-
-        p_z(s) = z0 + (zf - z0) b(s) + height sin^2(pi s) + v_td T s^2 (1 - s)
-                 + v_lo T s (1 - s)^4,        b(s) = 3 s^2 - 2 s^3
-
-    zero at lift-off and touchdown, apex ~``height`` (:func:`stlc.loco.rom.swing_profile`),
-    leaving the ground at ``liftoff_speed`` (the old stance foot unloads at once instead of
-    dragging: a lingering double support costs the angular momentum ALIP relies on) and
-    arriving at ``-touchdown_speed`` (a firm contact even if the ground is a little low; after
-    the last knot the path continues downward).
+    Vertical: :func:`vertical_profile` (after the last knot the path continues downward).
     """
     p0, pf = np.asarray(liftoff, dtype=float), np.asarray(foothold, dtype=float)
     T = t_touchdown - t_liftoff
@@ -185,41 +209,81 @@ def swing_knots(
         pos[:, :2], vel[:, :2], _ = quintic(*h0, pf[:2], t_touchdown - t0, t - t0)
     else:
         pos[:, :2], vel[:, :2] = pf[:2], 0.0
-    s = (t - t_liftoff) / T
-    b, db = 3 * s**2 - 2 * s**3, (6 * s - 6 * s**2) / T
-    v_td, v_lo, dz = touchdown_speed, liftoff_speed, pf[2] - p0[2]
-    pos[:, 2] = (
-        p0[2] + dz * b + height * swing_profile(s)
-        + v_td * T * s**2 * (1 - s) + v_lo * T * s * (1 - s) ** 4
-    )  # fmt: skip
-    vel[:, 2] = (
-        dz * db + height * np.pi * np.sin(2 * np.pi * s) / T
-        + v_td * (2 * s - 3 * s**2) + v_lo * (1 - s) ** 3 * (1 - 5 * s)
-    )  # fmt: skip
+    pos[:, 2], vel[:, 2] = vertical_profile(t, t_liftoff, T, p0[2], pf[2], shape)
     return SwingTrajectory(t, pos, vel)
 
 
-def reference_from_plan(plan: LocoPlan, t0: float, com_height: float,
-                        pelvis_yaw: float = 0.0) -> GaitReference:  # fmt: skip
+def reference_from_plan(
+    plan: LocoPlan,
+    t0: float,
+    com_height: float,
+    pelvis_yaw: float = 0.0,
+    shape: SwingShape | None = None,
+    start: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    z_liftoff: float = 0.0,
+) -> GaitReference:
     """The gait reference of a ROM plan (:class:`stlc.loco.plan.LocoPlan`) made at time ``t0``.
 
-    Segment 0 (the rest of the current step) gives the swing trajectory: its K+1 knot
-    positions x[0, k, 6:9] at t0 + k T^0/K, with velocities from the plan's piecewise-constant
-    inputs (the mean of the two intervals meeting at a knot; the first and last interval at the
-    ends). The footholds are the plan's stance-foot positions of segments 1..N (segment 0's
-    frame), the durations those of segments 1..N.
+    The footholds are the plan's stance-foot positions of segments 1..N (segment 0's frame),
+    the durations those of segments 1..N. Segment 0 (the rest of the current step) gives the
+    swing trajectory. Without ``shape``: its K+1 knot positions x[0, k, 6:9] at
+    t0 + k T^0/K, with velocities from the plan's piecewise-constant inputs (the mean of the
+    two intervals meeting at a knot; the first and last interval at the ends): the ROM's own
+    path, which reaches the foothold at full speed just as it reaches the ground.
+
+    With ``shape`` (what the MuJoCo loop uses), the path the controller can execute:
+
+    - horizontally the plan's path plus the :func:`quintic` correction that starts from
+      ``start`` = (position, velocity, acceleration) of the previous reference at ``t0`` (so a
+      re-plan never makes the reference jump; default: the plan's own start) and makes the foot
+      arrive over the planned foothold at rest. The ROM's massless foot moves at constant speed
+      up to the touchdown; measured in MuJoCo, such a foot touches the ground (at phase ~0.93)
+      while still moving at ~1.1 m/s, sticks there, and lands 3-4 cm short of every foothold,
+      which made the STL-MPC walk at 0.5 m/s for 0.3 commanded;
+    - vertically the controller's profile for every planner (:func:`vertical_profile`), from
+      ``z_liftoff`` at the step's lift-off (``t0 - plan.elapsed``) to the foothold's height.
     """
     K = plan.knots
     t = t0 + np.arange(K + 1) * plan.T[0] / K
     u = plan.u[0]
     vel = np.vstack([u[:1], (u[:-1] + u[1:]) / 2, u[-1:]])
+    swing = SwingTrajectory(t, plan.x[0, :, 6:9], vel)
+    if shape is not None:
+        swing = _executable(swing, plan, shape, start, z_liftoff)
     return GaitReference(
         t0=t0,
         stance=plan.stance[0],
         t_remaining=float(plan.T[0]),
         footholds=plan.footholds[1:],
-        swing=SwingTrajectory(t, plan.x[0, :, 6:9], vel),
+        swing=swing,
         com_height=com_height,
         pelvis_yaw=pelvis_yaw,
         durations=tuple(float(T) for T in plan.T[1:]),
     )
+
+
+def _executable(path: SwingTrajectory, plan: LocoPlan, shape: SwingShape,
+                start: tuple[np.ndarray, np.ndarray, np.ndarray] | None,
+                z_liftoff: float) -> SwingTrajectory:
+    """The planned swing ``path`` made executable (see :func:`reference_from_plan`), sampled at
+    twice the plan's knots."""
+    t0, t1 = path.times[0], path.times[-1]
+    eps = 1e-9 * max(t1 - t0, 1.0)
+    _, v0, a0 = path.at(t0 + eps)
+    _, v1, a1 = path.at(t1 - eps)
+    if start is not None:
+        c0 = (start[0][:2] - path.positions[0, :2], start[1][:2] - v0[:2], start[2][:2] - a0[:2])
+    else:
+        c0 = (np.zeros(2), np.zeros(2), np.zeros(2))
+    t = np.linspace(t0, t1, 2 * plan.knots + 1)
+    samples = [path.at(min(max(ti, t0 + eps), t1 - eps)) for ti in t]
+    pos = np.array([s[0] for s in samples])
+    vel = np.array([s[1] for s in samples])
+    dp, dv, _ = quintic(*c0, np.zeros(2), t1 - t0, t - t0, vf=-v1[:2], af=-a1[:2])
+    pos[:, :2] += dp
+    vel[:, :2] += dv
+    pos[0, :2], pos[-1, :2] = path.positions[0, :2] + c0[0], path.positions[-1, :2]
+    t_liftoff = t0 - plan.elapsed
+    pos[:, 2], vel[:, 2] = vertical_profile(t, t_liftoff, t1 - t_liftoff, z_liftoff,
+                                            path.positions[-1, 2], shape)
+    return SwingTrajectory(t, pos, vel)

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from stlc.loco.alip import alip_step
-from stlc.loco.reference import GaitReference, swing_knots
+from stlc.loco.reference import GaitReference, SwingShape, swing_knots
 from stlc.loco.rom import GaitParams
 from stlc.sim.estimator import RomEstimate
 
@@ -24,9 +24,9 @@ class AlipPlanner:
     """ALIP foot placement producing :class:`GaitReference` s.
 
     ``velocity`` is the desired mean walking velocity (v_x, v_y) in m/s, ``heading`` the pelvis
-    yaw (rad), ``touchdown_speed`` the swing foot's downward speed at the planned touchdown and
-    ``liftoff_speed`` its upward speed at lift-off; in the last ``freeze`` seconds of a step the
-    swing target is no longer moved.
+    yaw (rad), ``shape`` the swing foot's clearance and vertical speeds (default: the gait's
+    swing height, the controller's defaults otherwise); in the last ``freeze`` seconds of a step
+    the swing target is no longer moved.
     """
 
     name = "alip"
@@ -36,16 +36,15 @@ class AlipPlanner:
         gait: GaitParams,
         velocity: tuple[float, float] = (0.0, 0.0),
         heading: float = 0.0,
-        touchdown_speed: float = 0.2,
-        liftoff_speed: float = 1.0,
+        shape: SwingShape | None = None,
         knots: int = 8,
         freeze: float = 0.04,
     ) -> None:
         self.gait = gait
         self.velocity = np.asarray(velocity, dtype=float)
         self.heading = heading
-        self.touchdown_speed, self.knots = touchdown_speed, knots
-        self.liftoff_speed = liftoff_speed
+        self.shape = SwingShape(height=gait.swing_height) if shape is None else shape
+        self.knots = knots
         self.freeze = freeze
         self._step_start: float | None = None
         self._liftoff = np.zeros(3)
@@ -66,10 +65,9 @@ class AlipPlanner:
         foothold = np.array([step.foothold[0], step.foothold[1], 0.0])
         start = None if self._last is None else self._last.swing.at(est.t)
         swing = swing_knots(
-            self._liftoff, foothold, est.t_touchdown, t_end, est.t,
-            self.gait.swing_height, self.touchdown_speed,
-            liftoff_speed=self.liftoff_speed, start=start, knots=self.knots,
-        )  # fmt: skip
+            self._liftoff, foothold, est.t_touchdown, t_end, est.t, self.shape, start=start,
+            knots=self.knots,
+        )
         self._last = GaitReference(
             t0=est.t,
             stance=est.stance,

@@ -8,6 +8,9 @@ base pose and velocity, the joint angles, and foot contact forces. In the stance
 - ``p_sw``, ``v_sw``: swing foot point and its velocity;
 - ``L``: angular momentum about the stance foot point, ``L = L_com + m p_com x v_com``
   (``subtree_angmom`` is about the CoM): the ALIP state;
+- ``v_lip``: the LIPM-equivalent CoM velocity ``(L_y, -L_x, 0) / (m h)`` (h the ROM's CoM
+  height), the velocity of the ROM state :attr:`RomEstimate.x` that the planners and the
+  recovery verdict read (see below);
 - stance leg, time since touchdown and step phase s = (t - t_touchdown) / T from the
   :class:`StepClock`, and the feet's normal contact forces.
 
@@ -18,6 +21,19 @@ the robot's weight: the ground came early). Keeping the switch on the planned ti
 ALIP predicts the angular momentum at the *planned* end of the step, and a controller that
 switches at the first light contact (~20 ms early with this swing tracking) walks ~20% slower
 than commanded.
+
+**Why the ROM velocity comes from L.** The ROM (the LIPM) has a point mass at constant height;
+the robot has swinging legs, a CoM that bounces ~3 cm and rebounds upward at ~0.3 m/s after
+each touchdown, and feet whose impacts change the whole-body CoM velocity abruptly. The
+angular momentum about the stance foot point is what the LIPM gets right: (dL_x, dL_y)/dt =
+m g (-p_com,y, p_com,x) holds for the real robot whenever the ground force acts at the foot
+point, whatever the legs do (measured in the loop: the residual torque is ~1-2 N m, a CoP
+~0.5 cm off the foot point), and L does not jump at a touchdown. So the ROM state uses the
+velocity whose point-mass angular momentum m h (-v_y, v_x) equals the measured L, as the ALIP
+baseline does. Measured
+with the STL-MPC in the loop (0.3 m/s, 4 s): fed the whole-body velocity, its lateral steps
+scattered from -0.46 to +0.03 m about the stance foot and the keyframes' rho_riem went down to
+-2.4; fed v_lip, steps regular to ~2 cm and keyframes at rho_riem 0.7-0.8.
 """
 
 from __future__ import annotations
@@ -27,7 +43,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from stlc.loco.rom import Stance
+from stlc.loco.rom import GaitParams, Stance
 from stlc.sim.scene import Contacts, Scene, read_contacts, side_of
 
 
@@ -53,6 +69,7 @@ class RomEstimate:
     p_sw: np.ndarray
     v_sw: np.ndarray
     L: np.ndarray  #: angular momentum about the stance foot point (kg m^2/s)
+    v_lip: np.ndarray  #: LIPM-equivalent CoM velocity (L_y, -L_x, 0) / (m h) (3)
     foot_force: dict[str, float]  #: normal contact force per side (N)
     pelvis_pos: np.ndarray  #: world (3)
     pelvis_rot: np.ndarray  #: world rotation matrix (3, 3)
@@ -60,8 +77,9 @@ class RomEstimate:
 
     @property
     def x(self) -> np.ndarray:
-        """The ROM state [p_com, v_com, p_sw] (9)."""
-        return np.concatenate([self.p_com, self.v_com, self.p_sw])
+        """The ROM state [p_com, v_lip, p_sw] (9): the measured CoM and swing foot, the
+        LIPM-equivalent velocity (the module docstring says why)."""
+        return np.concatenate([self.p_com, self.v_lip, self.p_sw])
 
     @property
     def pelvis_yaw(self) -> float:
@@ -103,10 +121,12 @@ class StepClock:
 
 
 class Estimator:
-    """ROM state estimation on a :class:`Scene` (call after ``mj_step1``)."""
+    """ROM state estimation on a :class:`Scene` (call after ``mj_step1``); ``height`` is the
+    ROM's CoM height h of :attr:`RomEstimate.v_lip` (default: ``GaitParams.h``)."""
 
-    def __init__(self, scene: Scene, clock: StepClock) -> None:
+    def __init__(self, scene: Scene, clock: StepClock, height: float | None = None) -> None:
         self.scene, self.clock = scene, clock
+        self._mh = scene.robot.mass * (GaitParams().h if height is None else height)
         self._jac = np.zeros((3, scene.model.nv))
         self.contacts = Contacts(dict.fromkeys(("left", "right"), 0.0), None)
 
@@ -142,6 +162,7 @@ class Estimator:
             p_sw=p_sw - origin,
             v_sw=self._jac @ d.qvel,
             L=L,
+            v_lip=np.array([L[1], -L[0], 0.0]) / self._mh,
             foot_force=self.contacts.foot_force,
             pelvis_pos=d.xpos[r.pelvis].copy(),
             pelvis_rot=rot,
