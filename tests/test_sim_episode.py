@@ -97,8 +97,8 @@ def test_a_nan_in_the_simulation_ends_the_episode_with_a_reason():
 class _FarPlanner(AlipPlanner):
     """ALIP, but asking for a foothold 3 m to the side after 0.3 s."""
 
-    def plan(self, est):
-        ref = super().plan(est)
+    def plan(self, est, current=None):
+        ref = super().plan(est, current)
         if est.t < 0.3:
             return ref
         from dataclasses import replace
@@ -114,7 +114,8 @@ def test_an_unreachable_swing_target_is_an_ik_outcome():
     r = run_episode(cfg, planner=_FarPlanner(cfg.gait(33.312), velocity=(0.3, 0.0)))
     assert r.outcome.kind == "ik"
     assert "out of the" in r.outcome.reason and "reach" in r.outcome.reason
-    assert r.outcome.t == pytest.approx(0.3, abs=0.01)
+    # the schedule blends the far plan in from the reference in use: it leaves the reach soon
+    assert 0.3 <= r.outcome.t <= 0.4
 
 
 def test_a_batch_survives_an_episode_that_raises(monkeypatch):

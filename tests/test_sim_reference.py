@@ -82,7 +82,8 @@ def test_swing_path_lifts_off_rises_and_lands_moving_down():
                      touchdown_speed=0.2), knots=41)
     p0, v0, _ = tr.at(1.0)
     np.testing.assert_allclose(p0, lift, atol=1e-12)
-    assert v0[2] == pytest.approx(0.0)  # holding before the first knot
+    assert v0[2] == pytest.approx(1.0)  # at the first knot: its velocity
+    assert tr.at(1.0 - 1e-9)[1][2] == 0.0  # holding (at rest) before it
     np.testing.assert_allclose(tr.velocities[0], [0.0, 0.0, 1.0], atol=1e-12)  # lift-off
     np.testing.assert_allclose(tr.positions[-1], foot, atol=1e-12)
     np.testing.assert_allclose(tr.velocities[-1], [0.0, 0.0, -0.2], atol=1e-12)

@@ -57,7 +57,7 @@ def test_torques_stay_within_the_motor_limits(scene):
     rng = np.random.default_rng(1)
     for _ in range(5):
         scene.reset_on_gait(gait)
-        d.qvel[:] = rng.normal(scale=2.0, size=m.nv)  # violent: most torques saturate
+        d.qvel[:] = rng.normal(scale=4.0, size=m.nv)  # violent: most torques saturate
         mujoco.mj_forward(m, d)
         wbc = WholeBodyController(scene)
         est = Estimator(scene, StepClock(Stance.LEFT, 0.0, gait.T_nom)).estimate()

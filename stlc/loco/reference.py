@@ -19,6 +19,7 @@ STL-MPC's output type) into a reference.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -34,9 +35,9 @@ class SwingTrajectory:
     the stance-foot frame.
 
     Between knots: cubic Hermite interpolation (positions and velocities continuous). Before
-    the first knot the first position is held; after the last knot the path continues with the
-    last velocity, so that a foot that has not touched down when planned keeps moving the way
-    it was going (down, for a trajectory ending in a touchdown).
+    the first knot the first position is held (at rest); after the last knot the path continues
+    with the last velocity, so that a foot that has not touched down when planned keeps moving
+    the way it was going (down, for a trajectory ending in a touchdown).
     """
 
     times: np.ndarray
@@ -63,11 +64,11 @@ class SwingTrajectory:
     def at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(position, velocity, acceleration) at time ``t``."""
         ts, ps, vs = self.times, self.positions, self.velocities
-        if t <= ts[0]:
+        if t < ts[0]:
             return ps[0].copy(), np.zeros(3), np.zeros(3)
         if t >= ts[-1]:
             return ps[-1] + (t - ts[-1]) * vs[-1], vs[-1].copy(), np.zeros(3)
-        i = int(np.searchsorted(ts, t)) - 1
+        i = int(np.searchsorted(ts, t, side="right")) - 1
         h = ts[i + 1] - ts[i]
         u = (t - ts[i]) / h
         u2, u3 = u * u, u * u * u
@@ -119,6 +120,24 @@ class GaitReference:
     def touchdown_time(self) -> float:
         """Planned time of the touchdown that ends the current step."""
         return self.t0 + self.t_remaining
+
+    def rebased(self, t: float, state: tuple[np.ndarray, np.ndarray, np.ndarray],
+                knots: int = 16) -> GaitReference:
+        """This reference taken over at time ``t`` from a swing foot reference at ``state`` =
+        (position, velocity, acceleration): the swing path plus the :func:`quintic` correction
+        from the difference at ``t`` to none at the touchdown (at rest), so that the reference
+        the controller follows stays continuous when a new plan replaces an older one."""
+        t1 = self.touchdown_time
+        if t1 - t <= 1e-6:
+            return self
+        ts = np.linspace(t, t1, knots)
+        own = [self.swing.at(ti) for ti in ts]
+        pos, vel = np.array([o[0] for o in own]), np.array([o[1] for o in own])
+        here = self.swing.at(t)
+        diff = [np.asarray(a, dtype=float) - b for a, b in zip(state, here, strict=True)]
+        dp, dv, _ = quintic(*diff, np.zeros(3), t1 - t, ts - t)
+        swing = SwingTrajectory(ts, pos + dp, vel + dv)
+        return dataclasses.replace(self, swing=swing)
 
 
 def quintic(

@@ -25,8 +25,8 @@ class AlipPlanner:
 
     ``velocity`` is the desired mean walking velocity (v_x, v_y) in m/s, ``heading`` the pelvis
     yaw (rad), ``shape`` the swing foot's clearance and vertical speeds (default: the gait's
-    swing height, the controller's defaults otherwise); in the last ``freeze`` seconds of a step
-    the swing target is no longer moved.
+    swing height, the controller's defaults otherwise). When plans are made (and frozen before
+    a touchdown) is the loop's rule, :mod:`stlc.sim.schedule`.
     """
 
     name = "alip"
@@ -38,37 +38,33 @@ class AlipPlanner:
         heading: float = 0.0,
         shape: SwingShape | None = None,
         knots: int = 8,
-        freeze: float = 0.04,
     ) -> None:
         self.gait = gait
         self.velocity = np.asarray(velocity, dtype=float)
         self.heading = heading
         self.shape = SwingShape(height=gait.swing_height) if shape is None else shape
         self.knots = knots
-        self.freeze = freeze
         self._step_start: float | None = None
         self._liftoff = np.zeros(3)
-        self._last: GaitReference | None = None
 
-    def plan(self, est: RomEstimate) -> GaitReference:
-        """The reference from the current estimate."""
+    def plan(self, est: RomEstimate, current: GaitReference | None = None) -> GaitReference:
+        """The reference from the current estimate; ``current`` (the reference in use) is
+        continued smoothly after the first plan of a step."""
         T = self.gait.T_nom
         t_end = est.t_touchdown + T
         t_rem = max(t_end - est.t, 0.0)
         new_step = self._step_start != est.t_touchdown
         if new_step:  # the swing foot lifts off here
-            self._step_start, self._liftoff, self._last = est.t_touchdown, est.p_sw.copy(), None
-        elif self._last is not None and t_rem < self.freeze:
-            return self._last  # too close to touchdown to re-aim the foot
+            self._step_start, self._liftoff = est.t_touchdown, est.p_sw.copy()
         v = self.velocity
         step = alip_step(est.p_com[:2], est.L[:2], est.stance, t_rem, self.gait, v_des=(v[0], v[1]))
         foothold = np.array([step.foothold[0], step.foothold[1], 0.0])
-        start = None if self._last is None else self._last.swing.at(est.t)
+        start = None if new_step or current is None else current.swing.at(est.t)
         swing = swing_knots(
             self._liftoff, foothold, est.t_touchdown, t_end, est.t, self.shape, start=start,
             knots=self.knots,
         )
-        self._last = GaitReference(
+        return GaitReference(
             t0=est.t,
             stance=est.stance,
             t_remaining=t_rem,
@@ -78,4 +74,12 @@ class AlipPlanner:
             pelvis_yaw=self.heading,
             durations=(T,),
         )
-        return self._last
+
+    def continuation(self, est: RomEstimate) -> None:
+        """None: ALIP's closed form needs no bridge (the foot is held for the microseconds its
+        first plan of a step takes)."""
+        return None
+
+    def reset(self) -> None:
+        """Forget the step in progress."""
+        self._step_start = None

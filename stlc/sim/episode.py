@@ -3,8 +3,9 @@ push, and the verdict.
 
 One control tick per physics step (0.5 ms)::
 
-    mj_step1 -> estimate (step clock, ROM state) -> plan (every ``plan_every`` ticks and at each
-    touchdown) -> whole-body torques -> push force -> mj_step2 -> contacts -> checks -> log
+    mj_step1 -> estimate (step clock, ROM state) -> the reference in use (the planning-latency
+    rule of :mod:`stlc.sim.schedule`) -> whole-body torques -> push force -> mj_step2 ->
+    contacts -> checks -> log
 
 Outcome of an episode (:class:`Outcome`), the first of these to happen:
 
@@ -49,6 +50,7 @@ from stlc.sim.estimator import Estimator, RomEstimate, StepClock
 from stlc.sim.ik import IKError
 from stlc.sim.planners import PLANNERS
 from stlc.sim.scene import Scene
+from stlc.sim.schedule import PlanningStats, PlanSchedule, parse_latency
 from stlc.sim.wbc import WholeBodyController
 
 #: Time (s) a pushed episode needs after ``push_after`` to reach its verdict: up to two steps
@@ -75,7 +77,11 @@ class EpisodeConfig:
     recovery_steps: int = 2
     stop_when_decided: bool = False
     plan_every: int = 10
-    """Planner period in control ticks (10 = 200 Hz)."""
+    """Shortest planner period in control ticks (10 = 200 Hz): a planner re-plans as soon as
+    its last plan has arrived, at most this often (:mod:`stlc.sim.schedule`)."""
+    latency: str | float = "wall"
+    """When a plan reaches the controller after the estimate it was made from: its measured
+    ``"wall"`` or ``"cpu"`` time, or a fixed number of seconds (reproducible runs)."""
     check_every: int = 10
     """Period of the self-collision and joint-limit checks in ticks (10 = 5 ms)."""
     log_every: int = 10
@@ -108,6 +114,10 @@ class EpisodeConfig:
         for name in ("plan_every", "check_every", "log_every", "recovery_steps"):
             if getattr(self, name) < 1:
                 raise DataError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if isinstance(self.latency, str):
+            parse_latency(self.latency)
+        elif not (math.isfinite(self.latency) and self.latency >= 0):
+            raise DataError(f"latency must be >= 0 s, got {self.latency}")
 
     def gait(self, mass: float) -> GaitParams:
         """The gait parameters of the episode (the model's mass, the commanded speed)."""
@@ -169,6 +179,8 @@ class EpisodeResult:
     push_time: float | None = None
     sim_time: float = 0.0
     wall_time: float = 0.0
+    planning: PlanningStats = field(default_factory=PlanningStats)
+    """Solve times and plan ages (:mod:`stlc.sim.schedule`)."""
 
     @property
     def rtf(self) -> float:
@@ -197,6 +209,7 @@ class EpisodeResult:
             "distance": self.distance,
             "mean_speed": self.distance / self.sim_time if self.sim_time > 0 else math.nan,
             "rtf": self.rtf,
+            **self.planning.summary(),
         }
 
 
@@ -274,7 +287,7 @@ def run_episode(
     """Run one episode and return its verdict and log (never raises for a failure of the robot
     or of the controller: those are outcomes).
 
-    ``planner`` (an object with ``plan(RomEstimate) -> GaitReference``) defaults to
+    ``planner`` (a :class:`stlc.sim.schedule.ReferencePlanner`) defaults to
     ``config.controller``; ``hook(scene, estimate)`` runs every tick before the physics step
     (tests inject faults with it).
     """
@@ -288,6 +301,8 @@ def run_episode(
         result.outcome = Outcome("ik", f"ik: initial pose: {err}", 0.0)
         return result
     planner = make_planner(config, gait) if planner is None else planner
+    planner.reset()
+    schedule = PlanSchedule(planner, gait, config.latency, config.plan_every * m.opt.timestep)
     box = RiemannianBox.of(gait) if config.push is not None else None
     clock = StepClock(Stance.LEFT, float(d.time), gait.T_nom)
     estimator = Estimator(scene, clock)
@@ -342,8 +357,9 @@ def run_episode(
             if push_on and est.t >= push_t + push.duration:
                 push_on, force = False, np.zeros(2)
                 scene.set_pelvis_force(force)
-            if ref is None or est.switched or i % config.plan_every == 0:
-                ref = planner.plan(est)
+            new = schedule.reference(est)
+            if new is not ref:
+                ref = new
                 clock.duration = max(ref.touchdown_time - clock.t_touchdown, 1e-3)
             tau = wbc.torques(est, ref)
             if hook is not None:
@@ -381,6 +397,7 @@ def run_episode(
     result.push_time = None if push_step is None else push_t
     result.log = {c: np.array([r[k] for r in rows]) for k, c in enumerate(LOG_COLUMNS)}
     result.qpos = np.array(qpos)
+    result.planning = schedule.stats
     return result
 
 

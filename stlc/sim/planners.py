@@ -1,6 +1,8 @@
 """Planners for the MuJoCo loop, by name.
 
-A MuJoCo planner has ``plan(RomEstimate) -> GaitReference``. Two kinds:
+A MuJoCo planner is a :class:`stlc.sim.schedule.ReferencePlanner`: ``plan(estimate, current)
+-> GaitReference``, ``continuation(estimate)``, ``reset()``; when it is called and when its
+plans reach the controller is :class:`stlc.sim.schedule.PlanSchedule`'s rule. The kinds:
 
 - ``alip``: :class:`stlc.sim.alip.AlipPlanner`, the ALIP law on the robot's measured angular
   momentum with its own smooth swing path (the baseline of the experiments);
@@ -19,47 +21,67 @@ from collections.abc import Callable
 import numpy as np
 
 from stlc.loco import alip as rom_alip
-from stlc.loco.plan import Planner
+from stlc.loco.plan import LocoPlan, Planner
 from stlc.loco.reference import GaitReference, SwingShape, reference_from_plan
 from stlc.loco.rom import GaitParams
 from stlc.sim.alip import AlipPlanner
 from stlc.sim.estimator import RomEstimate
+from stlc.sim.schedule import ReferencePlanner
 
 
 class RomPlanner:
     """A ROM planner in the MuJoCo loop: ``solve(x, stance, elapsed, foot)`` on the estimated
     ROM state, with the stance foot's world position (stepping-stone specs read the world), the
     plan converted by :func:`reference_from_plan` into a path the controller can execute
-    (``shape``: the same swing clearance and vertical speeds as the ALIP baseline's). The swing
-    is planned on from where its reference is, not from the measured foot, and the reference
-    continues the previous one smoothly. In the last ``freeze`` seconds of a step (and after its
-    planned end) the last reference is kept: a ROM plan of a step that is about to end (or
-    overran) has nothing left to say."""
+    (``shape``: the same swing clearance and vertical speeds as the ALIP baseline's). Within a
+    step the swing is planned on from where the reference in use is, not from the measured foot
+    (planned from the foot, the reference chases the foot's tracking error: the robot fell after
+    1.4 s), and continues it smoothly. After a touchdown, until the first plan of the new step
+    arrives, :meth:`continuation` is the last plan's next step."""
 
     def __init__(self, planner: Planner, gait: GaitParams, heading: float = 0.0,
-                 freeze: float = 0.04, shape: SwingShape | None = None) -> None:  # fmt: skip
-        self.planner, self.gait, self.heading, self.freeze = planner, gait, heading, freeze
+                 shape: SwingShape | None = None) -> None:  # fmt: skip
+        self.planner, self.gait, self.heading = planner, gait, heading
         self.shape = SwingShape(height=gait.swing_height) if shape is None else shape
         self.name = f"rom-{planner.name}"
-        self._last: GaitReference | None = None
+        self._plan: LocoPlan | None = None
+        self._step: float | None = None  # touchdown time of the step being planned
         self._z_liftoff = 0.0
 
-    def plan(self, est: RomEstimate) -> GaitReference:
-        last = self._last
-        same_step = last is not None and last.t0 >= est.t_touchdown
-        if same_step and est.t > last.touchdown_time - self.freeze:
-            return last
-        x = est.x
-        if same_step:
-            start = last.swing.at(est.t)
-        else:  # lift-off: the foot at rest where it is
+    def reset(self) -> None:
+        self.planner.reset()
+        self._plan, self._step = None, None
+
+    def plan(self, est: RomEstimate, current: GaitReference | None = None) -> GaitReference:
+        if self._step != est.t_touchdown or current is None:  # lift-off: the foot at rest
+            self._step, self._z_liftoff = est.t_touchdown, float(est.p_sw[2])
             start = (est.p_sw.copy(), np.zeros(3), np.zeros(3))
-            self._z_liftoff = float(est.p_sw[2])
+        else:
+            start = current.swing.at(est.t)
+        x = est.x
         x[6:9] = start[0]
-        plan = self.planner.solve(x, est.stance, est.t - est.t_touchdown, foot=est.origin)
-        self._last = reference_from_plan(plan, est.t, self.gait.h, self.heading, self.shape,
-                                         start=start, z_liftoff=self._z_liftoff)  # fmt: skip
-        return self._last
+        self._plan = self.planner.solve(x, est.stance, est.t - est.t_touchdown, foot=est.origin)
+        return self._reference(self._plan, est.t, start)
+
+    def continuation(self, est: RomEstimate) -> GaitReference | None:
+        """The last plan moved to the new step (:func:`stlc.loco.mpc.shift_plan`: its next
+        step, the swing from the measured foot, the CoM from the measured state)."""
+        from stlc.loco.mpc import first_step_bounds, shift_plan
+
+        if self._plan is None:
+            return None
+        g = self.gait
+        shifted = shift_plan(self._plan, est.x, est.stance, 0.0,
+                             first_step_bounds(0.0, g, (g.T_min, g.T_max)), g)  # fmt: skip
+        if shifted is None:
+            return None
+        self._step, self._z_liftoff = est.t_touchdown, float(est.p_sw[2])
+        return self._reference(shifted, est.t, (est.p_sw.copy(), np.zeros(3), np.zeros(3)))
+
+    def _reference(self, plan: LocoPlan, t: float,
+                   start: tuple[np.ndarray, np.ndarray, np.ndarray]) -> GaitReference:  # fmt: skip
+        return reference_from_plan(plan, t, self.gait.h, self.heading, self.shape, start=start,
+                                   z_liftoff=self._z_liftoff)  # fmt: skip
 
 
 def _stl_mpc(backend: str) -> Callable[[GaitParams, tuple[float, float]], RomPlanner]:
@@ -76,7 +98,7 @@ def _stl_mpc(backend: str) -> Callable[[GaitParams, tuple[float, float]], RomPla
 
 
 #: Factories by name: (gait, commanded velocity (v_x, v_y)) -> planner.
-PLANNERS: dict[str, Callable[[GaitParams, tuple[float, float]], object]] = {
+PLANNERS: dict[str, Callable[[GaitParams, tuple[float, float]], ReferencePlanner]] = {
     "alip": lambda gait, v: AlipPlanner(gait, velocity=v),
     "rom-alip": lambda gait, v: RomPlanner(rom_alip.AlipPlanner(gait=gait, v_des=v), gait),
     "rom-smooth-mpc": _stl_mpc("smooth"),

@@ -1,0 +1,149 @@
+"""The planning-latency rule (stlc.sim.schedule) on a scripted planner and scripted estimates:
+when plans are made, when they are used, continuity at a take-over, touchdowns, statistics."""
+
+import itertools
+
+import numpy as np
+import pytest
+
+from stlc.errors import DataError
+from stlc.loco.reference import GaitReference, SwingTrajectory
+from stlc.loco.rom import GaitParams, Stance
+from stlc.sim.estimator import RomEstimate
+from stlc.sim.schedule import PlanSchedule, parse_latency
+
+GAIT = GaitParams()
+TICK = 0.0005
+
+
+def _est(t, stance=Stance.LEFT, t_touchdown=0.0, p_sw=(-0.1, -0.3, 0.0)):
+    z = np.zeros(3)
+    return RomEstimate(
+        t=t, stance=stance, t_touchdown=t_touchdown, phase=(t - t_touchdown) / 0.4,
+        switched=False, origin=z, p_com=z, v_com=z, p_sw=np.asarray(p_sw, float), v_sw=z,
+        L=z, v_lip=z, foot_force={"left": 0.0, "right": 0.0}, pelvis_pos=z,
+        pelvis_rot=np.eye(3), pelvis_omega=z,
+    )  # fmt: skip
+
+
+class Scripted:
+    """Each plan sends the swing foot in a straight line to a foothold that moves 1 cm further
+    forward with every call; ``continuation`` as given."""
+
+    name = "scripted"
+
+    def __init__(self, bridge=True):
+        self.calls, self.bridge = [], bridge
+
+    def reset(self):
+        self.calls = []
+
+    def plan(self, est, current):
+        self.calls.append(est.t)
+        end = est.t_touchdown + 0.4
+        foot = np.array([0.1 + 0.01 * len(self.calls), est.stance.other.sign * 0.3, 0.0])
+        times = np.array([est.t, end])
+        start = est.p_sw if current is None else current.swing.at(est.t)[0]
+        vel = np.tile((foot - start) / (end - est.t), (2, 1))
+        return GaitReference(est.t, est.stance, end - est.t, foot[None],
+                             SwingTrajectory(times, np.vstack([start, foot]), vel), GAIT.h)
+
+    def continuation(self, est):
+        if not self.bridge:
+            return None
+        return GaitReference(est.t, est.stance, 0.4, np.array([[0.2, 0.3, 0.0]]),
+                             SwingTrajectory([est.t], [est.p_sw], [np.zeros(3)]), GAIT.h)
+
+
+def _run(schedule, t0, t1, **kw):
+    out = []
+    for t in np.arange(t0, t1, TICK):
+        out.append((t, schedule.reference(_est(round(t, 10), **kw))))
+    return out
+
+
+def test_a_plan_reaches_the_controller_its_latency_after_its_estimate():
+    planner = Scripted()
+    s = PlanSchedule(planner, GAIT, latency=0.012, period=0.005)
+    refs = _run(s, 0.0, 0.1)
+    first = refs[0][1]
+    assert first.t0 == 0.0  # the first plan, made before the start, is in use at once
+    # the second plan is made at t = 0.005 (one period) and used from 0.017 on, not before
+    assert planner.calls[1] == pytest.approx(0.005)
+    used = {round(t, 4): r for t, r in refs}
+    assert used[0.0165].t0 == 0.0 and used[0.017].t0 == pytest.approx(0.005)
+    # then one plan every 12 ms (as soon as the last has arrived), never faster than 5 ms
+    assert np.allclose(np.diff(planner.calls[1:]), 0.012)
+    ages = np.array(s.stats.ages)
+    # a plan stays in use until the next arrives, 2 latencies after it was made (less a tick)
+    assert ages.max() == pytest.approx(0.012 + 0.012 - TICK, abs=1e-9)
+    assert s.stats.summary()["solve_median"] == pytest.approx(0.012)
+
+
+def test_fast_plans_come_every_period():
+    planner = Scripted()
+    s = PlanSchedule(planner, GAIT, latency=0.0, period=0.005)
+    _run(s, 0.0, 0.05)
+    assert np.allclose(np.diff(planner.calls), 0.005)
+
+
+def test_the_reference_in_use_is_continuous_when_a_plan_takes_over():
+    s = PlanSchedule(Scripted(), GAIT, latency=0.012, period=0.005)
+    refs = _run(s, 0.0, 0.2)
+    for (_, a), (t1, b) in itertools.pairwise(refs):
+        if a is not b:  # a take-over at t1: old and new agree there, in position and speed
+            pa, va, _ = a.swing.at(t1)
+            pb, vb, _ = b.swing.at(t1)
+            np.testing.assert_allclose(pb, pa, atol=1e-9)
+            np.testing.assert_allclose(vb, va, atol=1e-6)
+    # and the newest plan's foothold is reached at the touchdown
+    last = refs[-1][1]
+    np.testing.assert_allclose(last.swing.at(last.touchdown_time)[0], last.footholds[0],
+                               atol=1e-12)
+
+
+def test_no_plan_starts_in_the_last_moments_of_a_step():
+    planner = Scripted()
+    s = PlanSchedule(planner, GAIT, latency=0.0, period=0.005, freeze=0.04)
+    _run(s, 0.0, 0.4)
+    assert max(planner.calls) <= 0.36 + 1e-9
+
+
+def test_after_a_touchdown_the_continuation_bridges_until_a_plan_of_the_new_step():
+    planner = Scripted()
+    s = PlanSchedule(planner, GAIT, latency=0.03, period=0.005)
+    _run(s, 0.0, 0.33)  # a plan made at 0.305 s is still pending at the touchdown
+    pending_before = s._pending is not None
+    refs = _run(s, 0.33, 0.45, stance=Stance.RIGHT, t_touchdown=0.33, p_sw=(-0.2, 0.3, 0.0))
+    assert pending_before and s.stats.dropped == 1  # made for the left step: never used
+    bridge = refs[0][1]
+    assert bridge.stance is Stance.RIGHT and bridge.footholds[0][0] == 0.2  # the continuation
+    new = [r for t, r in refs if r.t0 >= 0.33 and r is not bridge]
+    # re-planned as soon as the solver is free (the old step's solve ends at 0.335) ...
+    assert new and new[0].t0 == pytest.approx(0.335)
+    first_use = next(t for t, r in refs if r is new[0])
+    assert first_use == pytest.approx(0.365)  # ... and used a latency later
+    assert s.stats.held == pytest.approx(0.035, abs=TICK)
+
+
+def test_without_a_continuation_the_swing_foot_is_held():
+    s = PlanSchedule(Scripted(bridge=False), GAIT, latency=0.01, period=0.005)
+    _run(s, 0.0, 0.2)
+    refs = _run(s, 0.4, 0.405, stance=Stance.RIGHT, t_touchdown=0.4, p_sw=(-0.2, 0.3, 0.0))
+    held = refs[0][1]
+    np.testing.assert_allclose(held.swing.at(0.403)[0], [-0.2, 0.3, 0.0])
+    np.testing.assert_allclose(held.swing.at(0.403)[1], 0.0)
+
+
+def test_latency_arguments():
+    assert parse_latency("wall") == "wall" and parse_latency("cpu") == "cpu"
+    assert parse_latency("0.015") == 0.015
+    for bad in ("-1", "nan", "soon", "inf"):
+        with pytest.raises(DataError, match="latency"):
+            parse_latency(bad)
+    with pytest.raises(DataError, match="latency"):
+        PlanSchedule(Scripted(), GAIT, latency=-0.1)
+    # measured latencies are positive and recorded
+    s = PlanSchedule(Scripted(), GAIT, latency="cpu")
+    _run(s, 0.0, 0.02)
+    assert len(s.stats.solve_times) >= 3 and min(s.stats.solve_times) >= 0.0
