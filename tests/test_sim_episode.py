@@ -28,9 +28,12 @@ def _check_walk(result, speed):
     assert result.sim_time == pytest.approx(result.config.duration, abs=1e-3)
     assert _steady_speed(result) == pytest.approx(speed, abs=0.04)
     assert abs(float(np.polyfit(result.log["t"], result.log["com_y"], 1)[0])) < 0.03
-    # steps end on the planned time (ALIP's fixed T_nom), to within a tick or two
+    # steps end near the planned time (ALIP's fixed T_nom): at the swing foot's first contact
+    # once it is over, or at a heavy contact up to ~15 ms earlier (the stance foot sinks
+    # ~7 mm into MuJoCo's soft floor, so the ground comes before the reference's zero height)
     durations = np.array([s.t_end - s.t_start for s in result.steps[1:-1]])
-    np.testing.assert_allclose(durations, GaitParams().T_nom, atol=2e-3)
+    np.testing.assert_allclose(durations, GaitParams().T_nom, atol=0.015)
+    assert durations.std() < 0.005
     # vertical momentum balance over whole steps: the mean ground force is the weight
     t = result.log["t"]
     i = (t >= result.steps[1].t_start) & (t < result.steps[-1].t_start)
@@ -39,14 +42,19 @@ def _check_walk(result, speed):
     assert result.log["pelvis_z"].min() > 0.85
 
 
+#: ALIP's closed form takes ~0.2 ms: its plans reach the controller at the next tick. A fixed
+#: figure keeps these tests independent of the machine's load.
+ALIP_LATENCY = 0.0005
+
+
 def test_walks_forward_at_0_3_m_per_s_for_5_s():
-    r = run_episode(EpisodeConfig(duration=5.0, speed=0.3))
+    r = run_episode(EpisodeConfig(duration=5.0, speed=0.3, latency=ALIP_LATENCY))
     _check_walk(r, 0.3)
     assert r.distance == pytest.approx(1.5, abs=0.2)
 
 
 def test_walks_in_place_for_5_s():
-    r = run_episode(EpisodeConfig(duration=5.0, speed=0.0))
+    r = run_episode(EpisodeConfig(duration=5.0, speed=0.0, latency=ALIP_LATENCY))
     _check_walk(r, 0.0)
     assert abs(r.distance) < 0.1
 
@@ -62,13 +70,14 @@ def test_a_rom_planner_walks_through_the_adapter():
 @pytest.mark.slow
 @pytest.mark.parametrize("speed", [0.0, 0.3])
 def test_walks_for_20_s(speed):
-    _check_walk(run_episode(EpisodeConfig(duration=20.0, speed=speed)), speed)
+    cfg = EpisodeConfig(duration=20.0, speed=speed, latency=ALIP_LATENCY)
+    _check_walk(run_episode(cfg), speed)
 
 
 def test_recovers_from_100_N_to_the_right_at_mid_left_stance():
     push = Push(100.0, 270.0, 0.5)
     cfg = EpisodeConfig(duration=5.0, speed=0.3, push=push, push_after=1.6,
-                        stop_when_decided=True)  # fmt: skip
+                        stop_when_decided=True, latency=ALIP_LATENCY)  # fmt: skip
     r = run_episode(cfg)
     assert r.outcome.kind == "recovered", r.outcome.reason
     pushed = r.steps[r.push_step]

@@ -300,10 +300,7 @@ class StlMpc:
         for name in self.specs:
             formula = self.formulas[name]
             guess = max(starts, key=lambda s: self.check(s, formula))
-            problem = self._problems.get((name, stance))
-            if problem is None:
-                problem = self._problems[(name, stance)] = self._module.Backend(
-                    self, stance, formula)  # fmt: skip
+            problem = self._problem(name, stance)
             continuing = (guess is shifted and prev is not None and prev.ok
                           and prev.spec == name and prev.stance[0] is stance
                           and elapsed > prev.elapsed)  # fmt: skip
@@ -329,6 +326,20 @@ class StlMpc:
                                      solve_time=time.perf_counter() - start)  # fmt: skip
         self._prev = chosen
         return chosen
+
+    def prepare(self) -> None:
+        """Build every problem now (one per spec and stance leg), so that no solve pays for a
+        build: a closed loop with planning latency calls this before it starts."""
+        for name in self.specs:
+            for stance in Stance:
+                self._problem(name, stance)
+
+    def _problem(self, name: str, stance: Stance) -> Any:
+        problem = self._problems.get((name, stance))
+        if problem is None:
+            problem = self._problems[(name, stance)] = self._module.Backend(
+                self, stance, self.formulas[name])
+        return problem
 
     # ------------------------------------------------------------------ helpers
     def check(self, plan: LocoPlan, formula: Formula | None = None) -> float:

@@ -79,9 +79,10 @@ class EpisodeConfig:
     plan_every: int = 10
     """Shortest planner period in control ticks (10 = 200 Hz): a planner re-plans as soon as
     its last plan has arrived, at most this often (:mod:`stlc.sim.schedule`)."""
-    latency: str | float = "wall"
+    latency: str | float = "cpu"
     """When a plan reaches the controller after the estimate it was made from: its measured
-    ``"wall"`` or ``"cpu"`` time, or a fixed number of seconds (reproducible runs)."""
+    ``"cpu"`` time (the default: what the solve takes on an unloaded core, whatever else the
+    machine runs) or ``"wall"`` time, or a fixed number of seconds (reproducible runs)."""
     check_every: int = 10
     """Period of the self-collision and joint-limit checks in ticks (10 = 5 ms)."""
     log_every: int = 10

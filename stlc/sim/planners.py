@@ -49,7 +49,10 @@ class RomPlanner:
         self._z_liftoff = 0.0
 
     def reset(self) -> None:
+        """Forget the last plan; build the planner's problems now if it can (a solve must cost
+        what a solve costs: the planning latency counts it)."""
         self.planner.reset()
+        getattr(self.planner, "prepare", lambda: None)()
         self._plan, self._step = None, None
 
     def plan(self, est: RomEstimate, current: GaitReference | None = None) -> GaitReference:

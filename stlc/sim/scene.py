@@ -1,10 +1,11 @@
 """The simulation scene: Cassie on a floor, its initial state, and the push.
 
-The model is the menagerie scene from the one loader (:func:`stlc.sim.cassie.spec`) with one
-edit: the link capsules of the pelvis, hips, shins and tarsi (group 4; no contacts in the
-original model) get a contact bit that only the floor answers (:data:`FALL_CONTACT_BIT`), so
-that a body other than a foot touching the ground is a contact MuJoCo detects for free (the
-"fall" outcome). Feet keep the model's own contact capsules; nothing else changes.
+The model is the menagerie scene from the one loader (:func:`stlc.sim.cassie.spec`) with two
+edits: the friction model (:data:`FRICTION`), and the link capsules of the pelvis, hips, shins
+and tarsi (group 4; no contacts in the original model) get a contact bit that only the floor
+answers (:data:`FALL_CONTACT_BIT`), so that a body other than a foot touching the ground is a
+contact MuJoCo detects for free (the "fall" outcome). Feet keep the model's own contact
+capsules; nothing else changes.
 
 The initial state is a pose on the nominal periodic gait (:class:`stlc.loco.rom.NominalGait`)
 at the start of a step, built with the ROM inverse kinematics (:meth:`CassieIK.rom`), set on the
@@ -32,6 +33,13 @@ FALL_BODIES = ("cassie-pelvis", "left-hip-pitch", "right-hip-pitch", "left-shin"
                "left-tarsus", "right-tarsus")  # fmt: skip
 
 
+#: Friction model (cone, impratio). The menagerie scene's defaults (pyramidal cones, impratio 1)
+#: make friction soft: measured with ALIP at 0.3 m/s, every stance foot slid 13 mm outward over
+#: its step (3 cm/s under the leg's lateral force, far inside the friction cone), which the ROM
+#: does not know about. Elliptic cones with impratio 10 (MuJoCo's advice for legged robots):
+#: 1.2 mm per step, and the loop runs no slower.
+FRICTION = (mujoco.mjtCone.mjCONE_ELLIPTIC, 10.0)
+
 _SIDE = {Stance.LEFT: "left", Stance.RIGHT: "right"}
 
 
@@ -41,8 +49,10 @@ def side_of(stance: Stance) -> str:
 
 
 def build_model() -> mujoco.MjModel:
-    """The scene model: menagerie floor + Cassie with achilles capsules, fall contacts on."""
+    """The scene model: menagerie floor + Cassie with achilles capsules, fall contacts on, and
+    elliptic friction cones with ``impratio`` 10 (:data:`FRICTION`)."""
     s = cassie.spec(scene=True)
+    s.option.cone, s.option.impratio = FRICTION
     for name in FALL_BODIES:
         for g in s.body(name).geoms:
             if g.type == mujoco.mjtGeom.mjGEOM_CAPSULE and g.group == cassie.CAPSULE_GROUP:
