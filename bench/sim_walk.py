@@ -32,7 +32,8 @@ def gait_figures(result, settle: float, cpu_time: float) -> dict[str, float]:
     late = t >= settle
     speed = float(np.polyfit(t[late], log["com_x"][late], 1)[0]) if late.sum() > 2 else math.nan
     drift = float(np.polyfit(t[late], log["com_y"][late], 1)[0]) if late.sum() > 2 else math.nan
-    done = [s for s in steps if s.t_start >= settle and not math.isnan(s.t_end)]
+    # whole steps only: the last one is cut by the end of the episode
+    done = [s for s in steps[:-1] if s.t_start >= settle]
     feet = np.array([s.foothold for s in done])
     d = np.diff(feet, axis=0) if len(feet) > 1 else np.zeros((0, 3))
     durations = np.array([s.t_end - s.t_start for s in done])

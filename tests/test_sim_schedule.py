@@ -21,7 +21,7 @@ def _est(t, stance=Stance.LEFT, t_touchdown=0.0, p_sw=(-0.1, -0.3, 0.0)):
     return RomEstimate(
         t=t, stance=stance, t_touchdown=t_touchdown, phase=(t - t_touchdown) / 0.4,
         switched=False, origin=z, p_com=z, v_com=z, p_sw=np.asarray(p_sw, float), v_sw=z,
-        L=z, v_lip=z, foot_force={"left": 0.0, "right": 0.0}, pelvis_pos=z,
+        L=z, v_lip=z, ground=0.0, foot_force={"left": 0.0, "right": 0.0}, pelvis_pos=z,
         pelvis_rot=np.eye(3), pelvis_omega=z,
     )  # fmt: skip
 

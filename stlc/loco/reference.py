@@ -240,11 +240,14 @@ def reference_from_plan(
     shape: SwingShape | None = None,
     start: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
     z_liftoff: float = 0.0,
+    ground: float = 0.0,
 ) -> GaitReference:
     """The gait reference of a ROM plan (:class:`stlc.loco.plan.LocoPlan`) made at time ``t0``.
 
     The footholds are the plan's stance-foot positions of segments 1..N (segment 0's frame),
-    the durations those of segments 1..N. Segment 0 (the rest of the current step) gives the
+    the durations those of segments 1..N. The plan's heights are above the ground, which lies
+    at ``ground`` in the stance-foot frame (the ROM's terrain height): the reference adds it to
+    every height. Segment 0 (the rest of the current step) gives the
     swing trajectory. Without ``shape``: its K+1 knot positions x[0, k, 6:9] at
     t0 + k T^0/K, with velocities from the plan's piecewise-constant inputs (the mean of the
     two intervals meeting at a knot; the first and last interval at the ends): the ROM's own
@@ -266,14 +269,15 @@ def reference_from_plan(
     t = t0 + np.arange(K + 1) * plan.T[0] / K
     u = plan.u[0]
     vel = np.vstack([u[:1], (u[:-1] + u[1:]) / 2, u[-1:]])
-    swing = SwingTrajectory(t, plan.x[0, :, 6:9], vel)
+    lift = np.array([0.0, 0.0, ground])
+    swing = SwingTrajectory(t, plan.x[0, :, 6:9] + lift, vel)
     if shape is not None:
         swing = _executable(swing, plan, shape, start, z_liftoff)
     return GaitReference(
         t0=t0,
         stance=plan.stance[0],
         t_remaining=float(plan.T[0]),
-        footholds=plan.footholds[1:],
+        footholds=plan.footholds[1:] + lift,
         swing=swing,
         com_height=com_height,
         pelvis_yaw=pelvis_yaw,

@@ -58,7 +58,7 @@ class AlipPlanner:
             self._step_start, self._liftoff = est.t_touchdown, est.p_sw.copy()
         v = self.velocity
         step = alip_step(est.p_com[:2], est.L[:2], est.stance, t_rem, self.gait, v_des=(v[0], v[1]))
-        foothold = np.array([step.foothold[0], step.foothold[1], 0.0])
+        foothold = np.array([step.foothold[0], step.foothold[1], est.ground])
         start = None if new_step or current is None else current.swing.at(est.t)
         swing = swing_knots(
             self._liftoff, foothold, est.t_touchdown, t_end, est.t, self.shape, start=start,

@@ -11,6 +11,11 @@ base pose and velocity, the joint angles, and foot contact forces. In the stance
 - ``v_lip``: the LIPM-equivalent CoM velocity ``(L_y, -L_x, 0) / (m h)`` (h the ROM's CoM
   height), the velocity of the ROM state :attr:`RomEstimate.x` that the planners and the
   recovery verdict read (see below);
+- ``ground``: the height of the floor's contact surface for a foot point, in the stance-foot
+  frame (the foot radius minus the stance foot point's height): the terrain height h_terrain of
+  the ROM's guard. Zero for a foot resting on a rigid floor; MuJoCo's soft contacts let a
+  loaded foot sink ~7 mm, and a swing foot aimed at the stance foot point's height touched the
+  floor ~13 ms before the planned touchdown, every step;
 - stance leg, time since touchdown and step phase s = (t - t_touchdown) / T from the
   :class:`StepClock`, and the feet's normal contact forces.
 
@@ -70,6 +75,7 @@ class RomEstimate:
     v_sw: np.ndarray
     L: np.ndarray  #: angular momentum about the stance foot point (kg m^2/s)
     v_lip: np.ndarray  #: LIPM-equivalent CoM velocity (L_y, -L_x, 0) / (m h) (3)
+    ground: float  #: the floor's height for a foot point, stance-foot frame (m)
     foot_force: dict[str, float]  #: normal contact force per side (N)
     pelvis_pos: np.ndarray  #: world (3)
     pelvis_rot: np.ndarray  #: world rotation matrix (3, 3)
@@ -163,6 +169,7 @@ class Estimator:
             v_sw=self._jac @ d.qvel,
             L=L,
             v_lip=np.array([L[1], -L[0], 0.0]) / self._mh,
+            ground=sc.foot_radius - float(origin[2]),
             foot_force=self.contacts.foot_force,
             pelvis_pos=d.xpos[r.pelvis].copy(),
             pelvis_rot=rot,

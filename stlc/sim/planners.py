@@ -61,10 +61,10 @@ class RomPlanner:
             start = (est.p_sw.copy(), np.zeros(3), np.zeros(3))
         else:
             start = current.swing.at(est.t)
-        x = est.x
-        x[6:9] = start[0]
+        x = self._rom_state(est)
+        x[6:9] = start[0] - [0.0, 0.0, est.ground]
         self._plan = self.planner.solve(x, est.stance, est.t - est.t_touchdown, foot=est.origin)
-        return self._reference(self._plan, est.t, start)
+        return self._reference(self._plan, est, start)
 
     def continuation(self, est: RomEstimate) -> GaitReference | None:
         """The last plan moved to the new step (:func:`stlc.loco.mpc.shift_plan`: its next
@@ -74,17 +74,25 @@ class RomPlanner:
         if self._plan is None:
             return None
         g = self.gait
-        shifted = shift_plan(self._plan, est.x, est.stance, 0.0,
+        shifted = shift_plan(self._plan, self._rom_state(est), est.stance, 0.0,
                              first_step_bounds(0.0, g, (g.T_min, g.T_max)), g)  # fmt: skip
         if shifted is None:
             return None
         self._step, self._z_liftoff = est.t_touchdown, float(est.p_sw[2])
-        return self._reference(shifted, est.t, (est.p_sw.copy(), np.zeros(3), np.zeros(3)))
+        return self._reference(shifted, est, (est.p_sw.copy(), np.zeros(3), np.zeros(3)))
 
-    def _reference(self, plan: LocoPlan, t: float,
+    @staticmethod
+    def _rom_state(est: RomEstimate) -> np.ndarray:
+        """The ROM state, its swing-foot height above the ground (the ROM's guard is p_sw,z = 0
+        at touchdown)."""
+        x = est.x
+        x[8] -= est.ground
+        return x
+
+    def _reference(self, plan: LocoPlan, est: RomEstimate,
                    start: tuple[np.ndarray, np.ndarray, np.ndarray]) -> GaitReference:  # fmt: skip
-        return reference_from_plan(plan, t, self.gait.h, self.heading, self.shape, start=start,
-                                   z_liftoff=self._z_liftoff)  # fmt: skip
+        return reference_from_plan(plan, est.t, self.gait.h, self.heading, self.shape,
+                                   start=start, z_liftoff=self._z_liftoff, ground=est.ground)
 
 
 def _stl_mpc(backend: str) -> Callable[[GaitParams, tuple[float, float]], RomPlanner]:
