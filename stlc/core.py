@@ -11,7 +11,7 @@ Invariants established by binding (and relied on by the backends):
 - ``And``/``Or`` have at least two children and no child of the same type (they are flattened);
 - every ``Apply`` has at least one argument that is not a ``Num`` (constants are folded);
 - temporal bounds are in time units (seconds when dt is in seconds): ``0 <= a <= b``, and
-  ``b is None`` (the window runs to the end of the signal) only with ``a == 0``.
+  ``b is None`` (``[a, inf]``: the window runs to the end of the signal).
 
 Nodes are frozen dataclasses; equality and hashing ignore the source ``span`` so that two
 formulas are equal exactly when they have the same structure and constants.

@@ -6,12 +6,22 @@ backends (``compile_mip``, ``compile_smooth``, ``plan``).
 
 from __future__ import annotations
 
+import operator
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
-from stlc.core import Node, formula_signals, signals_needed
+from stlc.core import (
+    Always,
+    Eventually,
+    Node,
+    Pred,
+    Until,
+    children,
+    formula_signals,
+    signals_needed,
+)
 from stlc.errors import DataError
 from stlc.monitor import NumpyAlgebra
 from stlc.robustness import evaluate, horizon
@@ -39,15 +49,25 @@ class Formula:
         """Samples after t that the robustness at t depends on."""
         return horizon(self.node, _check_dt(dt))
 
+    def horizon_time(self) -> float:
+        """The horizon in the time unit of the spec's bounds (``horizon(dt) * dt`` for any
+        dt the bounds are multiples of)."""
+        return _time_horizon(self.node)
+
     def robustness_trace(self, signals: Signals, dt: float = 1.0) -> np.ndarray:
         """Robustness at every sample t = 0..T-1 (windows cut at the signal's end)."""
+        dt = _check_dt(dt)
         env, length = self._signals(signals)
-        return evaluate(self.node, NumpyAlgebra(env, length), 0, length - 1, _check_dt(dt))
+        return _monitor(self, env, length, 0, length - 1, dt)
 
     def robustness(self, signals: Signals, t: int = 0, dt: float = 1.0) -> float:
         """Robustness at sample t; the signal must cover t + horizon + 1 samples."""
         dt = _check_dt(dt)
         env, length = self._signals(signals)
+        try:
+            t = operator.index(t)
+        except TypeError:
+            raise DataError(f"t is a sample index (a whole number), got {t!r}") from None
         if not 0 <= t < length:
             raise DataError(f"time index t = {t} is outside the signal (0..{length - 1})")
         need = t + horizon(self.node, dt) + 1
@@ -56,7 +76,7 @@ class Formula:
                 f"signal too short: robustness at t = {t} of spec '{self.name}' needs "
                 f"{need} samples (t + horizon + 1 = {t} + {need - t - 1} + 1), got {length}"
             )
-        return float(evaluate(self.node, NumpyAlgebra(env, length), t, t, dt)[0])
+        return float(_monitor(self, env, length, t, t, dt)[0])
 
     def satisfied(self, signals: Signals, t: int = 0, dt: float = 1.0) -> bool:
         """Whether robustness at t is >= 0 (the non-strict convention)."""
@@ -68,9 +88,9 @@ class Formula:
         if isinstance(signals, Mapping):
             signals_needed(self.node, signals, f"spec '{self.name}'")
             # Signals the formula does not read still fix the length of a constant formula.
-            arrays = {k: np.asarray(signals[k], dtype=float) for k in (used or set(signals))}
+            arrays = {k: _numbers(signals[k], f"signal '{k}'") for k in (used or set(signals))}
         else:
-            arr = np.asarray(signals, dtype=float)
+            arr = _numbers(signals, "the signal array")
             if arr.ndim == 1 and len(self.signals) == 1:
                 arr = arr[:, None]
             if arr.ndim != 2 or arr.shape[1] != len(self.signals):
@@ -119,7 +139,65 @@ class Formula:
 
 
 def _check_dt(dt: float) -> float:
-    dt = float(dt)
+    try:
+        dt = float(dt)
+    except (TypeError, ValueError):
+        raise DataError(f"dt must be a positive number, got {dt!r}") from None
     if not np.isfinite(dt) or dt <= 0:
         raise DataError(f"dt must be a positive number, got {dt}")
     return dt
+
+
+def _numbers(value: Any, what: str) -> np.ndarray:
+    """``value`` as a float array, or a DataError for text, complex numbers, ragged lists."""
+    try:
+        arr = np.asarray(value)
+    except ValueError:  # ragged nested lists
+        raise DataError(f"{what} is not a rectangular array of numbers") from None
+    if arr.dtype.kind == "c":
+        raise DataError(f"{what} holds complex numbers; robustness is defined for real signals")
+    if arr.dtype.kind not in "biuf":
+        try:
+            arr = arr.astype(float)
+        except (TypeError, ValueError):
+            raise DataError(f"{what} holds values that are not numbers (dtype {arr.dtype}, "
+                            f"e.g. {arr.flat[0]!r})") from None  # fmt: skip
+    return arr.astype(float, copy=False)
+
+
+class _CheckedAlgebra(NumpyAlgebra):
+    """The monitor's algebra, refusing a predicate that is NaN (``sqrt(x)`` at x < 0, inf -
+    inf, ...): min and max would otherwise drop or spread it silently."""
+
+    def __init__(self, formula: Formula, signals: Mapping[str, np.ndarray], length: int):
+        super().__init__(signals, length)
+        self.formula = formula
+
+    def pred(self, node: Pred, lo: int, hi: int) -> np.ndarray:
+        out = super().pred(node, lo, hi)
+        bad = np.flatnonzero(np.isnan(out))
+        if bad.size:
+            k = lo + int(bad[0])
+            used = sorted(formula_signals(node))
+            values = ", ".join(f"{s} = {self.signals[s][k]:g}" for s in used)
+            where = f"{node.span}: " if node.span is not None else ""
+            raise DataError(
+                f"{where}predicate '{node}' of spec '{self.formula.name}' is not a number at "
+                f"sample {k} ({values or 'no signal'}): its robustness is undefined there"
+            )
+        return out
+
+
+def _monitor(formula: Formula, env: Mapping[str, np.ndarray], length: int, lo: int, hi: int,
+             dt: float) -> np.ndarray:  # fmt: skip
+    """Robustness at t = lo..hi by the exact monitor; NaN is an error, not a value."""
+    with np.errstate(all="ignore"):  # overflow gives +-inf; invalid gives NaN, checked above
+        return evaluate(formula.node, _CheckedAlgebra(formula, env, length), lo, hi, dt)
+
+
+def _time_horizon(node: Node) -> float:
+    """:func:`stlc.robustness.horizon` in time units: the bounds are not divided by dt."""
+    below = max((_time_horizon(c) for c in children(node)), default=0.0)
+    if isinstance(node, Always | Eventually | Until):
+        return (node.a if node.b is None else node.b) + below
+    return below

@@ -1,11 +1,13 @@
-"""Command-line options shared by several commands."""
+"""Command-line options and inputs shared by several commands."""
 
 from __future__ import annotations
 
 import argparse
+import sys
+from pathlib import Path
 from typing import Any
 
-from stlc.errors import StlcError
+from stlc.errors import DataError, StlcError
 
 
 def add_param_option(parser: argparse.ArgumentParser) -> None:
@@ -16,19 +18,67 @@ def add_param_option(parser: argparse.ArgumentParser) -> None:
 
 
 def parse_params(items: list[str]) -> dict[str, Any]:
-    """``["K=10", "cx=[1,2]"]`` -> ``{"K": 10.0, "cx": [1.0, 2.0]}``."""
+    """``["K=10", "cx=[1,2]"]`` -> ``{"K": 10.0, "cx": [1.0, 2.0]}``; ``"e=[]"`` is an empty
+    array. Anything else (an open bracket, an empty element, a word) is an error."""
     out: dict[str, Any] = {}
     for item in items:
         name, sep, text = item.partition("=")
         name, text = name.strip(), text.strip()
         if not sep or not name:
             raise StlcError(f"--param expects NAME=VALUE, got {item!r}")
-        is_list = text.startswith("[") or "," in text
-        parts = [p for p in text.strip("[]").split(",") if p.strip()] if is_list else [text]
+        bad = StlcError(f"--param {name}: {text!r} is not a number or a list of numbers "
+                        "(1,2,3 or [1,2,3])")  # fmt: skip
+        bracketed = text.startswith("[") and text.endswith("]") and len(text) > 1
+        if ("[" in text or "]" in text) and not bracketed:
+            raise bad
+        inner = text[1:-1] if bracketed else text
+        is_list = bracketed or "," in inner
+        parts = inner.split(",") if inner.strip() or not bracketed else []
         try:
             values = [float(p) for p in parts]
         except ValueError:
-            raise StlcError(f"--param {name}: {text!r} is not a number or a list of numbers") \
-                from None
+            raise bad from None
+        if not (is_list or values):
+            raise bad
         out[name] = values if is_list else values[0]
     return out
+
+
+def read_spec(path: str) -> Any:
+    """A spec file (``-``: standard input; its includes are relative to the working folder)."""
+    from stlc.lang import load, parse
+
+    if path != "-":
+        return load(path)
+    try:
+        text = sys.stdin.buffer.read().decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise DataError(f"<stdin>: the spec is not UTF-8 text ({err.reason})") from None
+    return parse(text, "<stdin>")
+
+
+def writable_dir(path: str | Path, option: str = "--out") -> Path:
+    """Create the output folder ``path`` now (before any work), or a one-line error."""
+    path = Path(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        raise DataError(f"{option} {path}: exists and is not a folder") from None
+    except OSError as err:
+        raise DataError(f"{option} {path}: cannot create the folder ({err.strerror})") from None
+    probe = path / ".stlc-write-test"
+    try:
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as err:
+        raise DataError(f"{option} {path}: cannot write there ({err.strerror})") from None
+    return path
+
+
+def writable_file(path: str | Path, option: str = "--out") -> Path:
+    """Check now (before any work) that the file ``path`` can be written; its folder is made."""
+    path = Path(path)
+    if path.is_dir():
+        raise DataError(f"{option} {path}: is a folder, expected a file name")
+    writable_dir(path.parent if str(path.parent) else ".", option)
+    return path

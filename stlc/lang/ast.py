@@ -101,10 +101,19 @@ class IffF(Term):
 
 
 @dataclass(frozen=True)
-class Bound(Term):
-    """One end of an interval: an expression and an optional unit (``s`` or ``ms``)."""
+class XorF(Term):
+    """``left xor right``, i.e. ``not (left iff right)`` (RTAMT)."""
 
-    expr: Term
+    left: Term
+    right: Term
+
+
+@dataclass(frozen=True)
+class Bound(Term):
+    """One end of an interval: an expression and an optional unit (``s``, ``ms``, ``us``,
+    ``ns``); ``expr`` None is the upper bound ``inf`` (the window runs to the signal's end)."""
+
+    expr: Term | None
     unit: str | None
 
 

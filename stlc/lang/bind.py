@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import difflib
 import math
-from collections.abc import Mapping
+import re
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -44,15 +45,16 @@ from stlc.core import (
 from stlc.errors import SpecError
 from stlc.formula import Formula
 from stlc.lang import ast
-from stlc.lang.grammar import parse_module
+from stlc.lang.grammar import RESERVED, RTAMT_LETTERS, parse_module, parse_term
 
 #: Seconds per interval unit.
-UNITS = {None: 1.0, "s": 1.0, "ms": 1e-3}
+UNITS = {None: 1.0, "s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
 #: Deepest formula/expression nesting accepted (the backends recurse over it).
 MAX_NESTING = 200
 #: Largest number of instances one comprehension may expand to.
 MAX_EXPANSION = 100_000
 _BUILTINS = {f: n for f, n in FUNCTIONS.items() if f.isalpha() and f != "neg"}
+_IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 
 class MissingParameter(SpecError):
@@ -81,6 +83,18 @@ class Declared:
 def parse(text: str, filename: str = "<string>") -> Spec:
     """Parse spec text; includes are resolved relative to ``filename``'s folder."""
     return Spec._read(parse_module(text, filename), Path(filename).resolve().parent)
+
+
+def parse_formula(text: str, signals: Sequence[str], filename: str = "<formula>") -> Spec:
+    """A spec of one formula, RTAMT style (``always[0:5](x >= 3)``), over the given signals:
+    its spec is 'main'. Names in ``signals`` that cannot name a signal (not identifiers,
+    reserved words) are left out."""
+    source, term = parse_term(text, filename)
+    span = Span(source, 1, 1)
+    names = tuple((s, span) for s in dict.fromkeys(signals) if _IDENT.fullmatch(s)
+                  and s not in RESERVED)  # fmt: skip
+    decls = (ast.SignalDecl(span, names), ast.SpecDecl(span, "main", None, term))
+    return Spec._read(ast.Module(source, decls), Path.cwd())
 
 
 def load(path: str | Path) -> Spec:
@@ -249,6 +263,9 @@ class _Binder:
     def _unknown(self, name: str, span: Span, what: str) -> SpecError:
         close = difflib.get_close_matches(name, list(self.table), n=1)
         hint = f" (did you mean '{close[0]}'?)" if close else ""
+        if name in RTAMT_LETTERS:
+            hint = (f" (RTAMT's '{name}' is '{RTAMT_LETTERS[name]}', which stlc does not "
+                    "support; here it is a name)")  # fmt: skip
         return spec_error(f"unknown {what} '{name}'{hint}", span)
 
     # -------------------------------------------------------------- formulas
@@ -284,6 +301,8 @@ class _Binder:
             return or_of([Not(f(t.left, scope), t.span), f(t.right, scope)], t.span)
         if isinstance(t, ast.IffF):
             return Iff(f(t.left, scope), f(t.right, scope), t.span)
+        if isinstance(t, ast.XorF):
+            return Not(Iff(f(t.left, scope), f(t.right, scope), t.span), t.span)
         if isinstance(t, ast.Temporal):
             a, b, span = self.interval(t.interval, scope, t.span)
             cls = Always if t.op == "always" else Eventually
@@ -373,7 +392,10 @@ class _Binder:
     ) -> tuple[float, float | None, Span]:
         if iv is None:
             return 0.0, None, span
-        a, b = self.bound(iv.lo, scope), self.bound(iv.hi, scope)
+        a = self.bound(iv.lo, scope)
+        if iv.hi.expr is None:  # [a, inf]: to the end of the signal
+            return a, None, iv.span
+        b = self.bound(iv.hi, scope)
         if b < a:
             raise spec_error(
                 f"empty interval [{a:g}, {b:g}]: the upper bound is less than the lower bound",
@@ -382,6 +404,9 @@ class _Binder:
         return a, b, iv.span
 
     def bound(self, bd: ast.Bound, scope: dict[str, Expr]) -> float:
+        if bd.expr is None:
+            raise spec_error("inf can only be the upper bound of an interval ([a, inf])",
+                             bd.span)  # fmt: skip
         value = self.constant(bd.expr, scope, "a time bound") * UNITS[bd.unit]
         if value < 0:
             raise spec_error(f"time bound {value:g} is negative", bd.span)
@@ -420,10 +445,40 @@ class _Binder:
         if isinstance(t, ast.Neg):
             return _fold(Apply("neg", (self.expr(t.operand, scope),), t.span))
         if isinstance(t, ast.Arith):
-            return _fold(Apply(t.op, (self.expr(t.left, scope), self.expr(t.right, scope)), t.span))
+            return self.chain(t, scope)
         if isinstance(t, ast.Call):
             return self.call(t, scope)
         raise spec_error("expected an expression (a value), found a formula", t.span)
+
+    def chain(self, t: ast.Arith, scope: dict[str, Expr]) -> Expr:
+        """``a + b - c + ...`` (or ``a * b / c ...``): up to :data:`MAX_CHAIN` terms nested
+        from the left as written; a longer chain is grouped pairwise, so that a sum of 250
+        terms nests 8 levels deep, not 250 (the same real number; the last bits of rounding
+        may differ from left-to-right)."""
+        group = _CHAINS.get(t.op)
+        links: list[ast.Arith] = []  # the operators of the chain, right to left
+        node: ast.Term = t
+        while group is not None and isinstance(node, ast.Arith) and node.op in group:
+            links.append(node)
+            node = node.left
+        if len(links) < 2:
+            return _fold(Apply(t.op, (self.expr(t.left, scope), self.expr(t.right, scope)),
+                               t.span))  # fmt: skip
+        links.reverse()
+        pairwise = len(links) + 1 > MAX_CHAIN
+        depth = math.ceil(math.log2(len(links) + 1)) if pairwise else len(links)
+        self.depth += depth - 1  # the depth of the tree built below, as nesting goes
+        try:
+            first = self.expr(node, scope)
+            rest = [(link.op, link, self.expr(link.right, scope)) for link in links]
+        finally:
+            self.depth -= depth - 1
+        if not pairwise:
+            out = first
+            for op, link, e in rest:
+                out = _fold(Apply(op, (out, e), link.span))
+            return out
+        return _pairwise(first, rest, group)
 
     def name(self, t: ast.Name, scope: dict[str, Expr]) -> Expr:
         if t.id in scope:
@@ -537,6 +592,28 @@ def _check_value(decl: ast.ParamDecl, value: Any) -> float | np.ndarray:
     if decl.kind == "int" and float(arr) != round(float(arr)):
         raise spec_error(f"parameter '{name}' is an int, got {value!r}", decl.span)
     return float(arr)
+
+
+#: Operators that chain from the left, by group: the first of a group applies a term, the
+#: second its inverse.
+_CHAINS = {"+": ("+", "-"), "-": ("+", "-"), "*": ("*", "/"), "/": ("*", "/")}
+#: Longest chain nested from the left as written (see ``_Binder.chain``).
+MAX_CHAIN = 32
+
+
+def _pairwise(first: Expr, rest: list[tuple[str, ast.Arith, Expr]],
+              group: tuple[str, str]) -> Expr:  # fmt: skip
+    """``first op1 e1 op2 e2 ...`` as a balanced tree: ``L + (R)`` or ``L - (R')`` where R'
+    flips the operators of the right half (a - (b + c) = a - b - c)."""
+    if not rest:
+        return first
+    mid = len(rest) // 2
+    left = _pairwise(first, rest[:mid], group)
+    op, link, head = rest[mid]
+    flip = op == group[1]
+    tail = [(group[1] if (o == group[0]) == flip else group[0], ln, e)
+            for o, ln, e in rest[mid + 1:]]  # fmt: skip
+    return _fold(Apply(op, (left, _pairwise(head, tail, group)), link.span))
 
 
 def _fold(e: Apply) -> Expr:

@@ -2,8 +2,12 @@
 
 Precedence, tightest first (language.md, as in RTAMT): arithmetic (``^`` over unary minus over
 ``* /`` over ``+ -``); comparison; prefix ``not``, ``always``, ``eventually``, ``at``;
-``until``; ``and``; ``or``; ``implies`` (right-associative); ``iff``. One grammar covers
-expressions and formulas; :mod:`stlc.lang.bind` tells them apart and reports misuse.
+``until``; ``and``; ``or``; ``implies`` (right-associative); ``iff`` and ``xor``. One grammar
+covers expressions and formulas; :mod:`stlc.lang.bind` tells them apart and reports misuse.
+
+RTAMT's operators that stlc does not implement (the past-time ones, ``next``, ``rise``,
+``fall``, ``unless``) are reserved words: where one is used as an operator the parser stops
+with "not supported: ..." (see :data:`UNSUPPORTED`), not with a puzzling syntax error.
 
 After an operator or a declaration keyword the parser does not backtrack (pyparsing's ``-``),
 so a syntax error is reported where the text stops making sense, not where the declaration
@@ -19,14 +23,34 @@ from typing import Any
 
 import pyparsing as pp
 
-from stlc.core import Source, Span
+from stlc.core import Source, Span, spec_error
 from stlc.errors import SpecError
 from stlc.lang import ast
+
+#: RTAMT operators stlc rejects, with the reason given (prefix forms, then infix ones).
+UNSUPPORTED = {
+    "historically": "'historically' (a past-time operator)",
+    "once": "'once' (a past-time operator)",
+    "prev": "'prev' (the previous sample, a past-time operator)",
+    "s_prev": "'s_prev' (the previous sample, a past-time operator)",
+    "rise": "'rise' (it compares with the previous sample, a past-time operator)",
+    "fall": "'fall' (it compares with the previous sample, a past-time operator)",
+    "next": "'next' (the next sample); with sampling period DT write at[DT] phi",
+    "s_next": "'s_next' (the next sample); with sampling period DT write at[DT] phi",
+    "since": "'since' (a past-time operator)",
+    "unless": "'unless' (weak until); write it with until, always and or",
+}
+_UNSUPPORTED_INFIX = ("since", "unless")
+#: RTAMT's one-letter spellings of those operators; not reserved (they are common signal
+#: names), but named in the hint of an error next to them.
+RTAMT_LETTERS = {"H": "historically", "O": "once", "S": "since", "Y": "prev", "X": "next",
+                 "W": "unless"}  # fmt: skip
 
 #: Words that cannot name a signal, param, let or spec.
 RESERVED = (
     "signal", "param", "let", "spec", "include", "int", "real", "in", "true", "false",
-    "and", "or", "not", "implies", "iff", "always", "eventually", "until", "at", "G", "F", "U",
+    "TRUE", "FALSE", "and", "or", "not", "implies", "iff", "xor", "always", "eventually",
+    "until", "at", "inf", "G", "F", "U", *UNSUPPORTED,
 )  # fmt: skip
 
 _source: contextvars.ContextVar[Source] = contextvars.ContextVar("stlc_source")
@@ -67,7 +91,11 @@ def _op(canonical: str, *spellings: str) -> pp.ParserElement:
     return el.set_parse_action(_tok(canonical))
 
 
-def _build() -> pp.ParserElement:
+def _unsupported(s: str, loc: int, toks: pp.ParseResults) -> None:
+    raise spec_error(f"not supported: {UNSUPPORTED[toks[0]]}", _span(s, loc))
+
+
+def _build() -> tuple[pp.ParserElement, pp.ParserElement]:
     LPAR, RPAR = pp.Suppress("("), pp.Suppress(")").set_name("')'")
     LBRACK, RBRACK = pp.Suppress("["), pp.Suppress("]").set_name("']'")
 
@@ -85,23 +113,31 @@ def _build() -> pp.ParserElement:
     NOT = _op("not", "not", r"!(?!=)", "¬")
     IMPLIES = _op("implies", "implies", "->", "→")
     IFF = _op("iff", "iff", "<->", "↔")
+    XOR = _op("xor", "xor")
     ALWAYS = _op("always", "always", "G", "□")
     EVENTUALLY = _op("eventually", "eventually", "F", "◇")
     UNTIL = _op("until", "until", "U")
     AT = _op("at", "at")
-    TRUE, FALSE = pp.Keyword("true"), pp.Keyword("false")
+    TRUE = (pp.Keyword("true") | pp.Keyword("TRUE")).set_parse_action(lambda: "true")
+    FALSE = (pp.Keyword("false") | pp.Keyword("FALSE")).set_parse_action(lambda: "false")
     IN = pp.Suppress(pp.Keyword("in")).set_name("'in'")
-    CMP = pp.Regex(r">=|<=|==|!=|≥|≤|≠|>|<(?!->)").set_name("comparison")
+    CMP = pp.Regex(r">=|<=|==|!==|!=|≥|≤|≠|>|<(?!->)").set_name("comparison")
     CMP.set_parse_action(
-        lambda s, loc, t: _Tok({"≥": ">=", "≤": "<=", "≠": "!="}.get(t[0], t[0]), loc)
-    )
+        lambda s, loc, t: _Tok({"≥": ">=", "≤": "<=", "≠": "!=", "!==": "!="}.get(t[0], t[0]),
+                               loc)
+    )  # fmt: skip
+    UNSUPPORTED_PREFIX = pp.MatchFirst(
+        [pp.Keyword(w) for w in UNSUPPORTED if w not in _UNSUPPORTED_INFIX]
+    ).set_parse_action(_unsupported)
+    UNSUPPORTED_INFIX = pp.MatchFirst([pp.Keyword(w) for w in _UNSUPPORTED_INFIX])
+    UNSUPPORTED_INFIX.set_parse_action(_unsupported)
     PLUS, MINUS = pp.Regex(r"\+"), pp.Regex(r"-(?!>)")
     TIMES, DIVIDE = pp.Regex(r"\*(?!\*)"), pp.Regex("/")
     POW = pp.Regex(r"\^|\*\*")
     for el in (PLUS, MINUS, TIMES, DIVIDE, POW):
         el.set_parse_action(_tok())
     MINUS.set_name("expression")  # it is the first thing tried where an operand is expected
-    UNIT = pp.Regex(r"(?:ms|s)(?![A-Za-z0-9_])").set_name("unit")
+    UNIT = pp.Regex(r"(?:ms|us|ns|s)(?![A-Za-z0-9_])").set_name("unit")
 
     top = pp.Forward().set_name("formula")
     arith = pp.Forward().set_name("expression")
@@ -151,7 +187,11 @@ def _build() -> pp.ParserElement:
     bound.set_parse_action(
         lambda s, loc, t: ast.Bound(_span(s, loc), t[0], t[1] if len(t) > 1 else None)
     )
-    interval = LBRACK - bound - pp.Suppress(pp.one_of(", :")).set_name("',' or ':'") - bound
+    infinity = pp.Keyword("inf").set_parse_action(lambda s, loc, t: ast.Bound(_span(s, loc),
+                                                                              None, None))
+    bound_or_inf = (bound | infinity).set_name("bound")
+    interval = (LBRACK - bound_or_inf - pp.Suppress(pp.one_of(", :")).set_name("',' or ':'")
+                - bound_or_inf)  # fmt: skip
     interval = (interval - RBRACK).set_name("interval")
     interval.set_parse_action(lambda s, loc, t: ast.Interval(_span(s, loc), t[0], t[1]))
     opt_interval = interval | pp.Empty().set_parse_action(lambda: _NO_INTERVAL)
@@ -161,17 +201,16 @@ def _build() -> pp.ParserElement:
     temporal.set_parse_action(
         lambda s, loc, t: ast.Temporal(_span(s, loc), t[0].text, _interval(t[1]), t[2])
     )
-    at = AT - LBRACK - bound - RBRACK - prefix
+    at = AT - LBRACK - bound_or_inf - RBRACK - prefix
     at.set_parse_action(lambda s, loc, t: ast.At(_span(s, loc), t[1], t[2]))
     negation = (NOT - prefix).set_parse_action(lambda s, loc, t: ast.NotF(_span(s, loc), t[1]))
-    prefix <<= (negation | temporal | at | compare).set_name("formula")
-    until = (prefix + pp.ZeroOrMore(UNTIL - opt_interval - prefix)).set_parse_action(
-        _until_chain
-    )
+    prefix <<= (negation | temporal | at | UNSUPPORTED_PREFIX | compare).set_name("formula")
+    until = (prefix + pp.ZeroOrMore((UNTIL | UNSUPPORTED_INFIX) - opt_interval - prefix))
+    until.set_parse_action(_until_chain)
     conj = (until + pp.ZeroOrMore(AND - until)).set_parse_action(_logic_chain)
     disj = (conj + pp.ZeroOrMore(OR - conj)).set_parse_action(_logic_chain)
     implies <<= (disj + pp.Opt(IMPLIES - implies)).set_parse_action(_implies)
-    top <<= (implies + pp.ZeroOrMore(IFF - implies)).set_parse_action(_iff_chain)
+    top <<= (implies + pp.ZeroOrMore((IFF | XOR) - implies)).set_parse_action(_iff_chain)
 
     # -- declarations
     def kw(word: str) -> pp.ParserElement:
@@ -199,13 +238,19 @@ def _build() -> pp.ParserElement:
     spec_decl.set_parse_action(_spec_decl)
     include_decl = kw("include") - pp.QuotedString('"', esc_char="\\").set_name("file name")
     include_decl.set_parse_action(lambda s, loc, t: ast.IncludeDecl(_span(s, loc), t[1]))
-    decl = (signal_decl | param_decl | let_decl | spec_decl | include_decl).set_name(
-        "a declaration (signal, param, let, spec or include)"
-    )
-    module = pp.ZeroOrMore(decl + pp.Opt(pp.Suppress(";"))) + pp.StringEnd().set_name(
-        "a declaration (signal, param, let, spec or include)"
-    )
-    return module
+    # RTAMT's declarations: [input|output] float x (a signal), const float c = 3 (a param)
+    domain = pp.MatchFirst([pp.Keyword(w) for w in ("float", "int", "long", "real", "complex")])
+    domain = domain.set_name("a type (float, int, long or real)").set_parse_action(_tok())
+    io_type = (pp.Keyword("input") | pp.Keyword("output")).suppress()
+    variable_decl = (io_type - domain | domain) - ident - pp.Opt(pp.Literal("=") - arith)
+    variable_decl.set_parse_action(_variable_decl)
+    const_decl = kw("const") - domain - ident - pp.Suppress("=").set_name("'='") - arith
+    const_decl.set_parse_action(_const_decl)
+    what = "a declaration (signal, param, let, spec or include)"
+    decl = (signal_decl | param_decl | let_decl | spec_decl | include_decl | variable_decl
+            | const_decl).set_name(what)  # fmt: skip
+    module = pp.ZeroOrMore(decl + pp.Opt(pp.Suppress(";"))) + pp.StringEnd().set_name(what)
+    return module, top + pp.StringEnd().set_name("the end of the formula")
 
 
 _NO_INTERVAL = _Tok("", -1)
@@ -254,7 +299,8 @@ def _implies(s: str, loc: int, t: pp.ParseResults) -> Any:
 def _iff_chain(s: str, loc: int, t: pp.ParseResults) -> Any:
     out = t[0]
     for i in range(1, len(t), 2):
-        out = ast.IffF(_span(s, t[i].loc), out, t[i + 1])
+        kind = ast.IffF if t[i].text == "iff" else ast.XorF
+        out = kind(_span(s, t[i].loc), out, t[i + 1])
     return out
 
 
@@ -273,6 +319,28 @@ def _param_decl(s: str, loc: int, t: pp.ParseResults) -> ast.ParamDecl:
     return ast.ParamDecl(_span(s, loc), name, kind, default)
 
 
+def _real_type(s: str, tok: _Tok) -> None:
+    if tok.text == "complex":
+        raise spec_error("not supported: complex signals (robustness is defined for real ones)",
+                         _span(s, tok.loc))  # fmt: skip
+
+
+def _variable_decl(s: str, loc: int, t: pp.ParseResults) -> ast.SignalDecl:
+    """RTAMT's ``[input|output] float x``: a signal."""
+    _real_type(s, t[0])
+    if len(t) > 2:
+        raise spec_error("not supported: a variable with a value; write let NAME := EXPR",
+                         _span(s, t[2].loc if isinstance(t[2], _Tok) else loc))
+    return ast.SignalDecl(_span(s, loc), ((t[1].text, _span(s, t[1].loc)),))
+
+
+def _const_decl(s: str, loc: int, t: pp.ParseResults) -> ast.ParamDecl:
+    """RTAMT's ``const float c = 3``: a parameter with a default."""
+    _real_type(s, t[1])
+    kind = "int" if t[1].text in ("int", "long") else "real"
+    return ast.ParamDecl(_span(s, loc), t[2].text, kind, t[3])
+
+
 def _spec_decl(s: str, loc: int, t: pp.ParseResults) -> ast.SpecDecl:
     name = t[1].text
     if len(t) == 4:
@@ -280,43 +348,59 @@ def _spec_decl(s: str, loc: int, t: pp.ParseResults) -> ast.SpecDecl:
     return ast.SpecDecl(_span(s, loc), name, None, t[2])
 
 
-_MODULE = _build()
+_MODULE, _FORMULA = _build()
 
 #: Deepest nesting the parser accepts (pyparsing recurses ~15 frames per level).
 MAX_DEPTH = 200
 
 
 def _found(text: str, loc: int) -> str:
-    if loc >= len(text):
-        return "end of file"
-    m = re.match(r"\w+|\S", text[loc:])
-    return f"'{m.group(0)}'" if m else "end of file"
+    m = re.match(r"\s*(\w+|\S)", text[loc:])
+    return f"'{m.group(1)}'" if m else "end of file"
 
 
-_COMMENT = re.compile(r'"(?:[^"\\\n]|\\.)*"|#[^\n]*')
+_COMMENT = re.compile(r'"(?:[^"\\\n]|\\.)*"|#[^\n]*|//[^\n]*|/\*.*?(?:\*/|\Z)', re.DOTALL)
 
 
 def _blank_comments(text: str) -> str:
-    """Comments replaced by spaces (columns stay put); much faster than pyparsing's ignore."""
-    return _COMMENT.sub(lambda m: m.group(0) if m.group(0)[0] == '"' else " " * len(m.group(0)),
-                        text)
+    """Comments (``# ...``, and RTAMT's ``// ...`` and ``/* ... */``) replaced by spaces, lines
+    and columns kept; much faster than pyparsing's ignore."""
+
+    def blank(m: re.Match[str]) -> str:
+        text = m.group(0)
+        return text if text[0] == '"' else re.sub(r"[^\n]", " ", text)
+
+    return _COMMENT.sub(blank, text)
 
 
-def parse_module(text: str, filename: str = "<string>") -> ast.Module:
-    """Parse one spec file into its syntax tree, or raise a located :class:`SpecError`."""
+def _syntax_message(err: pp.ParseBaseException, text: str) -> str:
+    found = _found(text, err.loc)
+    word = found.strip("'")
+    if "unwanted token" in err.msg and word in RESERVED:
+        return f"'{word}' is a reserved word; it cannot be used as a name"
+    expected = err.msg[len("Expected "):] if err.msg.startswith("Expected ") else err.msg
+    expected = re.sub(r", found .*", "", expected)
+    message = f"syntax error: expected {expected}, found {found}"
+    # RTAMT's one-letter operators are names here: say so when one is at or before the error
+    before = re.search(r"(\w+)\s*(?:\[[^\]]*\]?)?\s*$", text[: err.loc])
+    for w in (word, before.group(1) if before else ""):
+        if w in RTAMT_LETTERS:
+            return f"{message} (RTAMT's '{w}' is '{RTAMT_LETTERS[w]}', which stlc does not " \
+                   "support; here it is a name)"
+    return message
+
+
+def _parse(element: pp.ParserElement, text: str, filename: str) -> tuple[Source, Any]:
+    """The source (the one object every span refers to) and the parse results."""
     source = Source(filename, text)
     token = _source.set(source)
     old_limit = sys.getrecursionlimit()
     sys.setrecursionlimit(max(old_limit, 20 * MAX_DEPTH * 15))
     try:
-        decls = _MODULE.parse_string(_blank_comments(text), parse_all=True)
+        return source, element.parse_string(_blank_comments(text), parse_all=True)
     except pp.ParseBaseException as err:
-        expected = err.msg[len("Expected "):] if err.msg.startswith("Expected ") else err.msg
-        expected = re.sub(r", found .*", "", expected)
-        raise SpecError(
-            f"syntax error: expected {expected}, found {_found(text, err.loc)}",
-            filename, err.lineno, err.col, source.line(err.lineno),
-        ) from None
+        raise SpecError(_syntax_message(err, text), filename, err.lineno, err.col,
+                        source.line(err.lineno)) from None  # fmt: skip
     except RecursionError:
         raise SpecError(
             f"the spec is nested too deeply (more than about {MAX_DEPTH} levels)",
@@ -325,4 +409,16 @@ def parse_module(text: str, filename: str = "<string>") -> ast.Module:
     finally:
         sys.setrecursionlimit(old_limit)
         _source.reset(token)
+
+
+def parse_module(text: str, filename: str = "<string>") -> ast.Module:
+    """Parse one spec file into its syntax tree, or raise a located :class:`SpecError`."""
+    source, decls = _parse(_MODULE, text, filename)
     return ast.Module(source, tuple(decls))
+
+
+def parse_term(text: str, filename: str = "<formula>") -> tuple[Source, ast.Term]:
+    """Parse one formula (as RTAMT takes it, e.g. ``always[0:5](x >= 3)``) into its syntax
+    tree, or raise a located :class:`SpecError`."""
+    source, (term,) = _parse(_FORMULA, text, filename)
+    return source, term

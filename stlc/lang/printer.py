@@ -66,7 +66,9 @@ def expr_text(e: Expr) -> str:
 
 
 def _interval(a: float, b: float | None) -> str:
-    return "" if b is None else f"[{number_text(a)}, {number_text(b)}]"
+    if b is None:
+        return "" if a == 0 else f"[{number_text(a)}, inf]"
+    return f"[{number_text(a)}, {number_text(b)}]"
 
 
 def _operand(f: Node) -> str:
