@@ -26,6 +26,10 @@ from stlc.errors import DataError
 from stlc.monitor import NumpyAlgebra
 from stlc.robustness import evaluate, horizon
 
+#: Largest problem the ``compile`` and ``plan`` commands build: samples x formula nodes. The
+#: MIP encoding takes about 1 kB per unit (measured at 1e5 samples), so this is ~1 GB.
+MAX_BUILD_SIZE = 1_000_000
+
 #: Signals as accepted by the monitor: a mapping of names to arrays (T,), or an array (T, n)
 #: whose columns are the spec's signals in declaration order.
 Signals = Mapping[str, Any] | np.ndarray
@@ -136,6 +140,22 @@ class Formula:
 
     def __hash__(self) -> int:
         return hash((self.node, self.signals))
+
+
+def check_build_size(formula: Formula, samples: int) -> None:
+    """A DataError, before anything is built, when ``samples`` x the formula's node count
+    exceeds :data:`MAX_BUILD_SIZE` (``always[0, 1e12] p`` would need terabytes)."""
+    nodes = _count_nodes(formula.node)
+    if samples * nodes > MAX_BUILD_SIZE:
+        raise DataError(
+            f"spec '{formula.name}' over {samples:g} samples ({nodes} formula nodes) is too large "
+            f"to build (more than {MAX_BUILD_SIZE:g} samples x nodes, about 1 GB); shorten its "
+            "time bounds or the horizon, or use a coarser dt"
+        )
+
+
+def _count_nodes(node: Node) -> int:
+    return 1 + sum(_count_nodes(c) for c in children(node))
 
 
 def _check_dt(dt: float) -> float:

@@ -11,6 +11,8 @@ import json
 import math
 from typing import Any
 
+import numpy as np
+
 
 def number(x: float, spec: str = ".6g") -> str:
     """``x`` formatted with ``spec``; a zero is ``0``, never ``-0``."""
@@ -25,6 +27,8 @@ def to_json(report: dict[str, Any] | list[dict[str, Any]]) -> str:
     infinite: dict[str, str] = {}
 
     def clean(value: Any, path: str) -> Any:
+        if isinstance(value, np.generic | np.ndarray):
+            value = value.tolist()
         if isinstance(value, dict):
             return {k: clean(v, f"{path}.{k}" if path else str(k)) for k, v in value.items()}
         if isinstance(value, list | tuple):

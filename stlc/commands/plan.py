@@ -1,5 +1,7 @@
 """``stlc plan SCENARIO.toml``: solve a planning scenario; print rho and the monitor's check,
-and with ``--out DIR`` write plan.csv, plan.png and plan.json there.
+and with ``--out DIR`` write plan.csv, plan.png and plan.json there. Exit status 0 when the
+plan satisfies the spec (the monitor's rho_check >= 0), 1 when there is no plan or the plan
+found violates the spec (its files are still written).
 
 ``stlc plan --loco [--backend smooth|mip|alip] [--push F@DEG:PHASE] [--stones SEED]
 [--steps N] [--out DIR]``: the STL-MPC on the walking ROM (stlc.commands.plan_loco): one plan
@@ -8,12 +10,11 @@ from the nominal keyframe, or one closed-loop ROM episode with a push or over st
 from __future__ import annotations
 
 import argparse
-import json
-import math
 import sys
-from pathlib import Path
 
 from stlc.commands.compile import parse_options
+from stlc.commands.options import writable_dir
+from stlc.commands.output import number, to_json
 
 HELP = ("plan a trajectory for a scenario file (spec + linear system) and check it, or "
         "(--loco) plan walking with the STL-MPC on the ROM")
@@ -44,16 +45,24 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                       help="steps after the pushed one in an episode (default 3)")  # fmt: skip
 
 
-def _number(x: float) -> float | str:
-    return x if math.isfinite(x) else ("nan" if math.isnan(x) else ("inf" if x > 0 else "-inf"))
+#: Options of a scenario plan that mean nothing to --loco.
+_SCENARIO_ONLY = {"horizon": "--horizon", "solver": "--solver", "time_limit": "--time-limit",
+                  "rho_min": "--rho-min", "option": "--option"}  # fmt: skip
 
 
 def run(args: argparse.Namespace) -> int:
     from stlc.errors import DataError
 
+    if args.push is not None and not args.push.strip():
+        raise DataError("--push expects F@DEG:PHASE (e.g. 200@90:0.5), got ''")
     if args.loco:
         if args.scenario is not None:
             raise DataError("stlc plan --loco takes no scenario file")
+        given = [flag for key, flag in _SCENARIO_ONLY.items() if getattr(args, key)
+                 not in (None, [])]  # fmt: skip
+        if given:
+            raise DataError(f"{', '.join(given)}: not used by --loco (the STL-MPC's settings "
+                            "are its own; see docs/locomotion-mpc.md)")  # fmt: skip
         from stlc.commands.plan_loco import run_loco
 
         return run_loco(args.backend or "smooth", args.push, args.out, args.stones,
@@ -63,6 +72,7 @@ def run(args: argparse.Namespace) -> int:
     if args.push is not None or args.stones is not None:
         raise DataError("--push and --stones go with --loco")
     args.backend = args.backend or "mip"
+    from stlc.commands.solving import interruptible
     from stlc.scenario import load_scenario, plot_plan, write_plan_csv
 
     scenario = load_scenario(args.scenario)
@@ -70,34 +80,41 @@ def run(args: argparse.Namespace) -> int:
     for key in ("solver", "time_limit", "rho_min"):
         if getattr(args, key) is not None:
             overrides[key] = getattr(args, key)
-    plan = scenario.plan(args.backend, horizon=args.horizon, **overrides)
+    out = writable_dir(args.out) if args.out else None
+    plan = interruptible(lambda: scenario.plan(args.backend, horizon=args.horizon, **overrides),
+                         f"planning ({args.backend})")  # fmt: skip
     horizon = scenario.horizon if args.horizon is None else args.horizon
+    satisfied = plan.ok and plan.rho_check >= 0
     report = {
         "scenario": args.scenario, "backend": args.backend, "solver": plan.solver,
         "horizon": horizon, "status": plan.status, "message": plan.message,
-        "rho": _number(plan.rho), "rho_check": _number(plan.rho_check),
+        "rho": plan.rho, "rho_check": plan.rho_check, "satisfied": satisfied,
         "build_time": plan.build_time, "solve_time": plan.solve_time, "sizes": plan.sizes,
     }  # fmt: skip
     for w in plan.info.get("warnings", []):
         print(f"warning: {w}", file=sys.stderr)
-    if args.out and plan.ok:
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
+    if out and plan.ok:
         write_plan_csv(scenario, plan, out / "plan.csv")
         plot_plan(scenario, plan, out / "plan.png")
-        (out / "plan.json").write_text(json.dumps(report, indent=2) + "\n")
+        (out / "plan.json").write_text(to_json(report) + "\n")
     if args.json:
-        print(json.dumps(report, indent=2))
+        print(to_json(report))
     else:
-        print(f"{scenario.title}: {plan.status} ({plan.message})")
+        verdict = f", spec {'satisfied' if satisfied else 'violated'}" if plan.ok else ""
+        print(f"{scenario.title}: {plan.status}{verdict} ({plan.message})")
         if plan.ok:
-            print(f"  rho {plan.rho:.6g} (optimiser), rho_check {plan.rho_check:.6g} (monitor)")
+            print(f"  rho {number(plan.rho)} (optimiser), rho_check {number(plan.rho_check)} "
+                  "(monitor)")  # fmt: skip
         sizes = ", ".join(f"{k} {v}" for k, v in plan.sizes.items())
         print(f"  {args.backend}/{plan.solver}, horizon {horizon}: {sizes}")
         print(f"  build {plan.build_time:.3f} s, solve {plan.solve_time:.3f} s")
-        if args.out and plan.ok:
-            print(f"  wrote {Path(args.out) / 'plan.csv'}, plan.png, plan.json")
+        if out and plan.ok:
+            print(f"  wrote {out / 'plan.csv'}, plan.png, plan.json")
     if not plan.ok:
         print(f"error: no plan: {plan.status}: {plan.message}", file=sys.stderr)
+        return 1
+    if not satisfied:
+        print(f"error: the plan found violates the spec (rho_check {number(plan.rho_check)} < "
+              "0)", file=sys.stderr)  # fmt: skip
         return 1
     return 0

@@ -5,22 +5,25 @@
   durations and footholds; ``plan.png`` (CoM and foot paths from above, and against time);
 - with ``--push F@DEG:PHASE``: the ROM episode of stlc.loco.romsim with that push during the
   left-stance step 0, replanning every knot; the recovery verdict, the keyframes' rho_riem, the
-  executed step durations; ``episode.png``;
+  executed step durations; ``episode.png`` and the log ``episode.csv``;
 - with ``--stones SEED``: a walk over the seeded stepping stones (stlc.loco.stones), every
-  foothold checked by the monitor (``on_stones``); ``stones.png``.
+  foothold checked by the monitor (``on_stones``); ``stones.png`` and ``episode.csv``.
 
-``--backend`` is the MPC's (smooth or mip), or ``alip`` for the baseline.
+Every mode writes its report as ``summary.json`` too. ``--backend`` is the MPC's (smooth or
+mip), or ``alip`` for the baseline. Exit status 0 when the plan is ok, the push was recovered,
+or every foothold is on a stone; else 1.
 """
 
 from __future__ import annotations
 
 import itertools
-import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from stlc.commands.options import writable_dir
+from stlc.commands.output import number, to_json
 from stlc.errors import DataError
 from stlc.loco.plan import LocoPlan, Planner
 
@@ -85,9 +88,8 @@ def run_loco(
 
         stones = Stones.scenario(seed=stones_seed, n=steps + 5)
     planner = make_planner(backend, stones)
-    out_dir = Path(out) if out else None
-    if out_dir:
-        out_dir.mkdir(parents=True, exist_ok=True)
+    out_dir = writable_dir(out) if out else None
+    the_push = Push.parse(push) if push else None
     if push is None and stones is None:
         gait = GaitParams()
         x = NominalGait.of(gait).keyframe(Stance.LEFT)
@@ -101,11 +103,11 @@ def run_loco(
         report = {"mode": "plan", **_plan_report(plan)}
         if out_dir:
             report["png"] = str(plots.plot_plan(plan, out_dir / "plan.png"))
-        _print(report, as_json, plan_lines(plan))
+        _print(report, as_json, plan_lines(plan), out_dir)
         return 0 if plan.ok else 1
     from stlc.loco.romsim import simulate
 
-    ep = simulate(planner, Push.parse(push) if push else None, steps_after=steps)
+    ep = simulate(planner, the_push, steps_after=steps)
     report = {
         "mode": "stones" if stones is not None else "episode", "planner": ep.planner,
         "push": push, "recovered": ep.recovered, "reason": ep.reason,
@@ -120,22 +122,42 @@ def run_loco(
              "  step durations (s): " + ", ".join(f"{d:.3f}" for d in report["step_durations"]),
              f"  {ep.n_solves} solves ({ep.fallbacks} fallbacks), mean "
              f"{1000 * report['mean_solve_time']:.1f} ms"]  # fmt: skip
+    success = ep.recovered
     if stones is not None:
         from stlc.loco.stones import foothold_sequence, footholds_on_stones
 
         margins = stones.margin(foothold_sequence(ep))
-        report["on_stones"] = footholds_on_stones(ep, stones)
+        rho = footholds_on_stones(ep, stones)
+        success = rho >= 0
+        report["on_stones"] = rho
         report["foothold_margins"] = np.round(margins, 4).tolist()
-        lines.append(f"  footholds on stones: on_stones robustness {report['on_stones']:.3f} "
-                     f"(margins {', '.join(f'{m:.2f}' for m in margins)})")  # fmt: skip
+        # the walk's purpose is the stones: they make the headline, the gait verdict follows
+        lines[0] = (f"{ep.planner}: stepping stones (seed {stones_seed}) -> "
+                    f"{'every foothold on a stone' if success else 'a foothold OFF its stone'} "
+                    f"(on_stones robustness {number(rho, '.3f')})")  # fmt: skip
+        lines.insert(1, f"  gait: {ep.reason}")
+        lines.append(f"  foothold margins: {', '.join(number(m, '.2f') for m in margins)}")
     if out_dir:
         if stones is not None:
             png = plots.plot_stones_episode({ep.planner: ep}, stones, out_dir / "stones.png")
         else:
             png = plots.plot_episode(ep, out_dir / "episode.png")
         report["png"] = str(png)
-    _print(report, as_json, lines)
-    return 0
+        report["csv"] = str(write_episode_csv(ep, out_dir / "episode.csv"))
+    _print(report, as_json, lines, out_dir)
+    return 0 if success else 1
+
+
+def write_episode_csv(ep: Any, path: Path) -> Path:
+    """The episode's log: time, step, stance leg, world CoM, stance foot and swing foot, and
+    the CoM velocity (a touchdown has two rows, before and after the reset)."""
+    header = ["t", "step", "stance", "com_x", "com_y", "com_z", "foot_x", "foot_y", "foot_z",
+              "swing_x", "swing_y", "swing_z", "v_x", "v_y", "v_z"]  # fmt: skip
+    stance = np.array([s.sign for s in ep.stance], dtype=float)
+    table = np.column_stack([ep.t, ep.step, stance, ep.com, ep.foot, ep.swing, ep.x[:, 3:6]])
+    np.savetxt(path, table + 0.0, delimiter=",", header=",".join(header), comments="",
+               fmt="%.10g")  # fmt: skip
+    return path
 
 
 def plan_lines(plan: LocoPlan) -> list[str]:
@@ -158,11 +180,14 @@ def _with_check(plan: LocoPlan, phi: Any) -> LocoPlan:
                                spec=phi.name)  # fmt: skip
 
 
-def _print(report: dict[str, Any], as_json: bool, lines: list[str]) -> None:
+def _print(report: dict[str, Any], as_json: bool, lines: list[str], out: Path | None) -> None:
+    if out:
+        report["json"] = str(out / "summary.json")
+        (out / "summary.json").write_text(to_json(report) + "\n")
     if as_json:
-        print(json.dumps(report, indent=2, default=float))
+        print(to_json(report))
         return
     for line in lines:
         print(line)
-    if "png" in report:
-        print(f"  wrote {report['png']}")
+    if out:
+        print(f"  wrote {', '.join(report[k] for k in ('png', 'csv', 'json') if k in report)}")

@@ -75,14 +75,19 @@ def plot_episode(ep: Episode, png_path: str | Path) -> Path:
         if key in seen:
             continue
         seen.add(key)
-        color = "tab:blue" if stance.sign > 0 else "tab:red"
-        top.plot(foot[0], foot[1], "s", color=color, ms=7)
+        left = stance.sign > 0
+        label = "left foothold" if left else "right foothold"
+        top.plot(foot[0], foot[1], "s", color="tab:blue" if left else "tab:red", ms=7,
+                 label=None if label in seen else label)  # fmt: skip
+        seen.add(label)
     if ep.push is not None and ep.push_window is not None:
         i = int(np.searchsorted(ep.t, ep.push_window[0]))
         i = min(i, len(ep.t) - 1)
         f = ep.push.vector() / max(ep.push.force, 1e-9) * 0.15
         top.annotate("", xy=com[i, :2] + f, xytext=com[i, :2],
                      arrowprops={"arrowstyle": "->", "color": "tab:orange", "lw": 2})
+        top.plot([], [], "-", color="tab:orange", lw=2, label="push direction")
+    top.legend(loc="best", fontsize=8)
     top.set_aspect("equal")
     top.set_xlabel("x (m)")
     top.set_ylabel("y (m)")
@@ -90,9 +95,10 @@ def plot_episode(ep: Episode, png_path: str | Path) -> Path:
     for ax, i, name in ((sag, 0, "sagittal"), (lat, 1, "lateral")):
         for s in np.unique(ep.step):
             m = ep.step == s
-            ax.plot(ep.x[m, i], ep.x[m, 3 + i], lw=1)
+            ax.plot(ep.x[m, i], ep.x[m, 3 + i], lw=1, label=f"step {s}")
         for k in ep.keyframes:
             ax.plot(k.x[i], k.x[3 + i], "o", color="tab:green" if k.rho > 0 else "tab:red")
+        ax.legend(loc="best", fontsize=7)
         ax.set_xlabel(f"p_com_{'xy'[i]} (m)")
         ax.set_ylabel(f"v_com_{'xy'[i]} (m/s)")
         ax.set_title(f"{name} phase portrait (keyframes: green inside)", fontsize=9)
