@@ -46,10 +46,13 @@ benchmarks run the same problem. Format (paths relative to the scenario file)::
     color = "tab:green"
 
 Infinite bounds are written as the strings "inf" / "-inf" (TOML has them too: inf, -inf).
+A bound for every state (input) is a list of n (m) numbers, or one number for all of them.
+Matrices, x0 and params must be finite numbers; cost weights are >= 0.
 """
 
 from __future__ import annotations
 
+import operator
 import tomllib
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -59,7 +62,7 @@ from typing import Any
 import numpy as np
 
 from stlc.errors import DataError
-from stlc.formula import Formula
+from stlc.formula import Formula, check_build_size
 
 
 @dataclass
@@ -112,14 +115,21 @@ class Scenario:
         time_limit or backend options (e.g. ``solver="SCIP"``, ``encoding="reduced"``)."""
         from stlc.synth import plan
 
-        horizon = self.horizon if horizon is None else int(horizon)
+        try:
+            horizon = self.horizon if horizon is None else operator.index(horizon)
+        except TypeError:
+            raise DataError(f"the planning horizon must be a whole number >= 0, got {horizon!r}") \
+                from None
+        if horizon < 0:
+            raise DataError(f"the planning horizon must be a whole number >= 0, got {horizon}")
+        phi = self.formula(horizon)
+        check_build_size(phi, horizon + 1)
         settings = {
             "cost": self.cost, "rho_min": self.rho_min,
             "time_limit": self.time_limit, **self.backend_options.get(backend, {}),
         }  # fmt: skip
         settings.update(overrides)
-        return plan(self.formula(horizon), self.system, self.x0, horizon, backend=backend,
-                    **settings)  # fmt: skip
+        return plan(phi, self.system, self.x0, horizon, backend=backend, **settings)
 
 
 # ------------------------------------------------------------------------------ loading
@@ -153,29 +163,55 @@ class _Reader:
         return value
 
     def matrix(self, value: Any, key: str) -> np.ndarray:
-        try:
-            arr = np.array(value, dtype=float)
-        except (TypeError, ValueError):
-            raise self.fail(key, f"must be a matrix of numbers, got {value!r}") from None
+        arr = self._array(value, key, "a matrix of numbers (a list of rows)")
         if arr.ndim == 1:
             arr = arr[None, :]
         if arr.ndim != 2 or arr.size == 0:
             raise self.fail(key, f"must be a non-empty list of rows, got shape {arr.shape}")
+        self._finite(arr, key)
         return arr
 
-    def vector(self, value: Any, key: str, size: int | None = None) -> np.ndarray:
-        try:
-            arr = np.array(value, dtype=float).reshape(-1)
-        except (TypeError, ValueError):
-            raise self.fail(key, f"must be a list of numbers, got {value!r}") from None
+    def vector(self, value: Any, key: str, size: int | None = None,
+               finite: bool = True) -> np.ndarray:  # fmt: skip
+        arr = self._array(value, key, "a list of numbers")
+        if arr.ndim > 1:
+            raise self.fail(key, f"must be a flat list of numbers, got {value!r}")
+        arr = arr.reshape(-1)
         if size is not None and arr.size != size:
             raise self.fail(key, f"must have {size} entries, got {arr.size}")
+        if finite:
+            self._finite(arr, key)
         return arr
 
-    def number(self, value: Any, key: str) -> float:
-        if isinstance(value, bool) or not isinstance(value, int | float):
+    def number(self, value: Any, key: str, minimum: float | None = None) -> float:
+        if isinstance(value, bool) or not isinstance(value, int | float) or value != value:
             raise self.fail(key, f"must be a number, got {value!r}")
+        if minimum is not None and not value >= minimum:
+            raise self.fail(key, f"must be >= {minimum:g}, got {value!r}")
         return float(value)
+
+    def _array(self, value: Any, key: str, what: str) -> np.ndarray:
+        """Numbers only: TOML strings other than "inf" / "-inf" and booleans are refused."""
+
+        def ok(v: Any) -> bool:
+            if isinstance(v, list):
+                return all(ok(x) for x in v)
+            return (isinstance(v, int | float) and not isinstance(v, bool)) or v in ("inf",
+                                                                                     "-inf")
+        if not ok(value):
+            raise self.fail(key, f"must be {what}, got {value!r}")
+        try:
+            return np.array(value, dtype=float)
+        except ValueError:  # ragged
+            raise self.fail(key, f"must be {what} with rows of equal length, got {value!r}") \
+                from None
+
+    def _finite(self, arr: np.ndarray, key: str) -> None:
+        bad = np.argwhere(~np.isfinite(arr))
+        if bad.size:
+            where = ", ".join(map(str, bad[0]))
+            raise self.fail(key, f"must hold finite numbers, got {arr[tuple(bad[0])]} at "
+                                 f"[{where}]")  # fmt: skip
 
     def names(self, value: Any, key: str, size: int) -> list[str]:
         if not (isinstance(value, list) and all(isinstance(v, str) for v in value)):
@@ -194,6 +230,8 @@ def load_scenario(path: str | Path) -> Scenario:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except OSError as err:
         raise DataError(f"cannot read scenario file {path}: {err.strerror or err}") from None
+    except UnicodeDecodeError as err:
+        raise DataError(f"{path}: not UTF-8 text ({err.reason} at byte {err.start})") from None
     except tomllib.TOMLDecodeError as err:
         raise DataError(f"{path}: not valid TOML: {err}") from None
     r = _Reader(path)
@@ -209,6 +247,8 @@ def load_scenario(path: str | Path) -> Scenario:
     params = spec.get("params", {})
     if not isinstance(params, dict):
         raise r.fail("spec", "params must be a table of name = value")
+    for name, value in params.items():
+        r.vector(value, f"spec.params.{name}")
 
     sysd = r.table(data, "system", _SYSTEM)
     for key in ("A", "B", "C"):
@@ -224,8 +264,10 @@ def load_scenario(path: str | Path) -> Scenario:
         value = bounds[key]
         if not (isinstance(value, list) and len(value) == 2):
             raise r.fail(f"bounds.{key}", "must be [lo, hi] (two lists, or two numbers)")
-        lo, hi = (np.broadcast_to(r.vector(v, f"bounds.{key}"), (size,)) if np.size(v) == 1
-                  else r.vector(v, f"bounds.{key}", size) for v in value)  # fmt: skip
+        lo, hi = (np.full(size, r.number(float(v) if v in ("inf", "-inf") else v,
+                                         f"bounds.{key}"))
+                  if not isinstance(v, list) else r.vector(v, f"bounds.{key}", size, False)
+                  for v in value)  # fmt: skip
         return lo, hi
 
     outputs = sysd.get("outputs")
@@ -252,9 +294,13 @@ def load_scenario(path: str | Path) -> Scenario:
             raise r.fail("plan", f"cost norm must be \"l1\" or \"quadratic\", got {norm!r}")
         cost = Cost(
             norm=norm,
-            weight=r.number(c.get("weight", 1.0), "plan.cost.weight"),
-            state_weight=r.number(c.get("state_weight", 0.0), "plan.cost.state_weight"),
-        )
+            weight=r.number(c.get("weight", 1.0), "plan.cost.weight", minimum=0.0),
+            state_weight=r.number(c.get("state_weight", 0.0), "plan.cost.state_weight",
+                                  minimum=0.0),
+        )  # fmt: skip
+        for key in ("weight", "state_weight"):
+            if not np.isfinite(getattr(cost, key)):
+                raise r.fail(f"plan.cost.{key}", f"must be finite, got {getattr(cost, key)}")
 
     backends = data.get("backend", {})
     if not isinstance(backends, dict) or not all(isinstance(v, dict) for v in backends.values()):
@@ -274,10 +320,14 @@ def load_scenario(path: str | Path) -> Scenario:
                 raise r.fail(key, f"box names param '{box}', which [spec] params does not set")
             box = params[box]
         color = str(reg.get("color", "tab:gray"))
+        from matplotlib.colors import is_color_like
+
+        if not is_color_like(color):
+            raise r.fail(key, f"color {color!r} is not a matplotlib color")
         regions.append(Region(label, tuple(r.vector(box, key, 4)), color))
 
     n, m = A.shape[0], B.shape[1]
-    return Scenario(
+    scenario = Scenario(
         path=path, title=str(data.get("title", path.stem)), spec_file=spec_file,
         spec_name=spec.get("name"), params=dict(params), horizon_param=spec.get("horizon_param"),
         system=system, x0=r.vector(pl["x0"], "plan.x0", n), horizon=horizon, cost=cost,
@@ -291,6 +341,12 @@ def load_scenario(path: str | Path) -> Scenario:
         input_names=r.names(sysd["inputs"], "system.inputs", m) if "inputs" in sysd
         else [f"u{i}" for i in range(m)],
     )  # fmt: skip
+    if plot_axes is not None:  # checked now, not after the solve
+        names = plan_outputs(scenario)
+        for axis in plot_axes:
+            if axis not in names:
+                raise r.fail("plot", f"names '{axis}', not an output ({', '.join(names)})")
+    return scenario
 
 
 # ------------------------------------------------------------------------------ outputs

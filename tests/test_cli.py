@@ -23,7 +23,8 @@ def run(capsys, *argv):
 def test_eval_example(capsys):
     code, out, _ = run(capsys, "eval", EXAMPLE, "--signal", CSV)
     assert code == 0
-    assert out.strip() == "spec main: robustness 1 at t = 0 (satisfied)"
+    assert out.strip() == ("spec main: robustness 1 at t = 0 (satisfied); 50 samples, dt 0.5 "
+                           "(the step of column 't')")
 
 
 def test_eval_json_with_trace_and_params(capsys):
@@ -31,7 +32,8 @@ def test_eval_json_with_trace_and_params(capsys):
                        "--param", "goal=[1,1]", "--trace", "--json")
     report = json.loads(out)
     assert code == 0
-    assert report["dt"] == 0.5 and report["samples"] == 50 and report["horizon"] == 40
+    assert report["dt"] == 0.5 and report["samples"] == 50
+    assert report["horizon_samples"] == 40 and report["horizon_time"] == 20
     # the goal (1, 1) is the start point: reached at t = 0, robustness = the half-width 1
     assert report["robustness"] == 1.0 and report["satisfied"] is True
     # at the end the robot sits at (8, 8): 1 - max(|8 - 1|, |8 - 1|) = -6
@@ -50,11 +52,11 @@ def test_eval_trace_text(capsys, tmp_path):
     csv.write_text("x,other\n1,a\n3,b\n-2,c\n")
     spec = tmp_path / "s.stl"
     spec.write_text("signal x\nspec main := eventually[0, 1] x >= 1\n")
-    code, out, _ = run(capsys, "eval", str(spec), "--signal", str(csv), "--trace")
-    # 'other' is not a signal: ignored, text and all
+    code, out, err = run(capsys, "eval", str(spec), "--signal", str(csv), "--trace")
+    # 'other' is not a signal: ignored, text and all; the CSV alone on stdout
     assert code == 0
-    assert out.splitlines() == ["spec main: robustness 2 at t = 0 (satisfied)", "t,robustness",
-                                "0,2", "1,2", "2,-3"]
+    assert out.splitlines() == ["t,robustness", "0,2", "1,2", "2,-3"]
+    assert err.startswith("spec main: robustness 2 at t = 0 (satisfied); 3 samples, dt 1 ")
 
 
 def test_check_lists_specs_and_horizons(capsys):
