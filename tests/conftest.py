@@ -3,10 +3,16 @@
 The Cassie model comes from the mujoco-menagerie package, which downloads it on first use. There
 is no network here, so tests point it at the local model checkout (../shared/menagerie) when the
 caller has not set MENAGERIE_ROOT.
+
+Where the model cannot be had at all (offline, no local copy), the tests that load it are
+skipped with the loader's reason, unless ``STLC_REQUIRE_MODEL=1`` (which ``.ci/run`` sets, so
+that CI runs them all and fails loudly instead).
 """
 
 import os
 from pathlib import Path
+
+import pytest
 
 _repo = Path(__file__).resolve().parents[1]
 # next to the checkout (CI, /work/main), or two levels up (a git worktree under /work/wt/)
@@ -16,3 +22,26 @@ if "MENAGERIE_ROOT" not in os.environ:
         if (_local / "agility_cassie").is_dir():
             os.environ["MENAGERIE_ROOT"] = str(_local)
             break
+
+
+def _skip_without_model() -> None:
+    """When the model is unavailable, make its loader skip the calling test."""
+    from stlc.sim import cassie
+
+    try:
+        cassie.model_dir()
+        return
+    except cassie.ModelUnavailable as err:
+        reason = f"no Cassie model (STLC_REQUIRE_MODEL=1 fails instead): {str(err).split('. ')[0]}"
+    loader, root = cassie.model_dir, os.environ.get("MENAGERIE_ROOT")
+
+    def model_dir() -> str:
+        if os.environ.get("MENAGERIE_ROOT") != root:  # a test pointing it elsewhere on purpose
+            return loader()
+        pytest.skip(reason)
+
+    cassie.model_dir = model_dir
+
+
+if os.environ.get("STLC_REQUIRE_MODEL") != "1":
+    _skip_without_model()

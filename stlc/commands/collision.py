@@ -4,6 +4,14 @@ from __future__ import annotations
 
 import argparse
 
+from stlc.commands.options import (
+    grid_size,
+    natural_int,
+    positive_float,
+    positive_int,
+    writable_file,
+)
+
 HELP = "self-collision MLPs for Cassie: generate data, train, plot the Fig. 4(b) heat map"
 
 
@@ -18,8 +26,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     g.add_argument("--n", type=int, required=True, help="number of samples")
     g.add_argument("--out", required=True, help="output file (.npz)")
-    g.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    g.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
+    g.add_argument("--seed", type=natural_int, default=0, help="random seed (default 0)")
+    g.add_argument("--jobs", type=positive_int, default=None,
+                   help="worker processes (default: all cores)")  # fmt: skip
+    g.add_argument("--force", action="store_true", help="overwrite an existing OUT")
     g.set_defaults(_verb=_generate)
 
     t = sub.add_parser(
@@ -30,11 +40,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     t.add_argument("data", help="data set written by `stlc collision generate`")
     t.add_argument("--out", required=True, help="weights file to write (.npz)")
-    t.add_argument("--epochs", type=int, default=None, help="passes over the data")
-    t.add_argument("--batch", type=int, default=None, help="mini-batch size")
-    t.add_argument("--lr", type=float, default=None, help="peak learning rate (Adam)")
-    t.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    t.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
+    t.add_argument("--epochs", type=positive_int, default=None, help="passes over the data")
+    t.add_argument("--batch", type=positive_int, default=None, help="mini-batch size")
+    t.add_argument("--lr", type=positive_float, default=None, help="peak learning rate (Adam)")
+    t.add_argument("--seed", type=natural_int, default=0, help="random seed (default 0)")
+    t.add_argument("--threads", type=positive_int, default=None,
+                   help="torch threads (default: torch's)")  # fmt: skip
     t.set_defaults(_verb=_train)
 
     h = sub.add_parser(
@@ -46,7 +57,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     h.add_argument("--out", required=True, help="PNG file to write")
     h.add_argument("--weights", default=None, help="weights file (default: the shipped ones)")
-    h.add_argument("--grid", type=int, default=61, help="grid points per axis (default 61)")
+    h.add_argument("--grid", type=grid_size, default=61,
+                   help="grid points per axis, >= 2 (default 61)")  # fmt: skip
     h.add_argument("--csv", default=None, help="also write the grid values to this CSV file")
     h.set_defaults(_verb=_heatmap)
 
@@ -56,9 +68,13 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _generate(args: argparse.Namespace) -> int:
+    from stlc.errors import DataError
     from stlc.loco.collision.data import generate
 
-    path = generate(args.n, args.out, seed=args.seed, jobs=args.jobs)
+    out = writable_file(args.out)
+    if out.exists() and not args.force:
+        raise DataError(f"{out} exists; pass --force to overwrite it (or choose another --out)")
+    path = generate(args.n, out, seed=args.seed, jobs=args.jobs)
     print(f"wrote {path}")
     return 0
 
@@ -66,11 +82,12 @@ def _generate(args: argparse.Namespace) -> int:
 def _train(args: argparse.Namespace) -> int:
     from stlc.loco.collision import train as tr
 
+    writable_file(args.out)
     model = tr.train(
         args.data,
-        epochs=args.epochs or tr.EPOCHS,
-        batch=args.batch or tr.BATCH,
-        lr=args.lr or tr.LR,
+        epochs=tr.EPOCHS if args.epochs is None else args.epochs,
+        batch=tr.BATCH if args.batch is None else args.batch,
+        lr=tr.LR if args.lr is None else args.lr,
         seed=args.seed,
         threads=args.threads,
     )
@@ -84,6 +101,9 @@ def _heatmap(args: argparse.Namespace) -> int:
     from stlc.loco.collision.heatmap import compute, plot, write_csv
     from stlc.loco.collision.model import CollisionModel
 
+    writable_file(args.out)
+    if args.csv:
+        writable_file(args.csv, "--csv")
     model = CollisionModel.load(args.weights)
     grid = compute(model, n=args.grid)
     plot(grid, args.out)

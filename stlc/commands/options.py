@@ -3,11 +3,56 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 from typing import Any
 
 from stlc.errors import DataError, StlcError
+
+
+def positive_int(text: str) -> int:
+    """argparse type: a whole number >= 1 (else a usage error)."""
+    return _int_at_least(text, 1)
+
+
+def natural_int(text: str) -> int:
+    """argparse type: a whole number >= 0 (else a usage error)."""
+    return _int_at_least(text, 0)
+
+
+def grid_size(text: str) -> int:
+    """argparse type: a whole number >= 2 (points per axis of a grid)."""
+    return _int_at_least(text, 2)
+
+
+def positive_float(text: str) -> float:
+    """argparse type: a finite number > 0 (else a usage error)."""
+    value = finite_float(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text!r}")
+    return value
+
+
+def finite_float(text: str) -> float:
+    """argparse type: a finite number (not nan or inf)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
+    return value
+
+
+def _int_at_least(text: str, least: int) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+    if value < least:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= {least}, got {value}")
+    return value
 
 
 def add_param_option(parser: argparse.ArgumentParser) -> None:
