@@ -10,6 +10,7 @@ exits 130 with one line; a closed stdout (``stlc ... | head``) ends the command 
 from __future__ import annotations
 
 import argparse
+import functools
 import importlib
 import os
 import sys
@@ -21,6 +22,7 @@ from stlc.errors import StlcError
 COMMANDS = ["check", "eval", "compile", "plan", "sim", "collision"]
 
 
+@functools.cache  # built once per process: it holds no state between parse_args calls
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="stlc", description="Signal Temporal Logic specification compiler and planner."

@@ -87,6 +87,8 @@ def load_csv(path: str | Path) -> CsvTable:
 def _rows(path: str | Path) -> tuple[list[list[str]], str]:
     """The rows of a CSV file, and its name for messages."""
     name = "<stdin>" if str(path) == "-" else str(path)
+    if not name.strip():
+        raise DataError("the CSV file name is empty")
     try:
         if str(path) == "-":
             text = sys.stdin.buffer.read().decode("utf-8-sig")

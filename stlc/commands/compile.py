@@ -10,7 +10,13 @@ import argparse
 import math
 import sys
 
-from stlc.commands.options import add_param_option, parse_params, read_spec
+from stlc.commands.options import (
+    add_param_option,
+    natural_int,
+    parse_params,
+    positive_float,
+    read_spec,
+)
 from stlc.commands.output import number, to_json
 
 HELP = "compile a spec with a planner backend and report its size and build time"
@@ -20,9 +26,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("file", metavar="FILE", help="spec file (.stl; - reads standard input)")
     p.add_argument("--spec", metavar="NAME", help="spec to compile (default: main, else last)")
     p.add_argument("--backend", default="mip", help="backend (mip, smooth; default mip)")
-    p.add_argument("--horizon", type=int, metavar="T",
+    p.add_argument("--horizon", type=natural_int, metavar="T",
                    help="compile over T + 1 samples (default: the spec's horizon)")  # fmt: skip
-    p.add_argument("--dt", type=float, default=1.0, help="sampling period (default 1)")
+    p.add_argument("--dt", type=positive_float, default=1.0, help="sampling period (default 1)")
     p.add_argument("--encoding", help="mip encoding: standard or reduced")
     p.add_argument("--bound", action="append", default=[], metavar="NAME=LO:HI",
                    help="declared bound of a signal, for big-M (repeatable)")  # fmt: skip

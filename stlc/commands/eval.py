@@ -12,7 +12,7 @@ import argparse
 import sys
 from typing import Any
 
-from stlc.commands.options import add_param_option, parse_params, read_spec
+from stlc.commands.options import add_param_option, parse_params, positive_float, read_spec
 from stlc.commands.output import number, to_json
 
 HELP = "evaluate the robustness of a spec on signals from a CSV file"
@@ -28,7 +28,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="CSV file with the signals (- reads standard input)")  # fmt: skip
     p.add_argument("--spec", metavar="NAME", help="spec to evaluate (default: main, else last)")
     add_param_option(p)
-    p.add_argument("--dt", type=float,
+    p.add_argument("--dt", type=positive_float,
                    help="sampling period (default: the step of the t/time column, else 1)")
     p.add_argument("--trace", action="store_true", help="print robustness at every sample")
     p.add_argument("--json", action="store_true", help="print a JSON report")

@@ -99,11 +99,15 @@ def read_spec(path: str) -> Any:
         text = sys.stdin.buffer.read().decode("utf-8")
     except UnicodeDecodeError as err:
         raise DataError(f"<stdin>: the spec is not UTF-8 text ({err.reason})") from None
+    except OSError as err:
+        raise DataError(f"cannot read the spec from standard input: {err}") from None
     return parse(text, "<stdin>")
 
 
 def writable_dir(path: str | Path, option: str = "--out") -> Path:
     """Create the output folder ``path`` now (before any work), or a one-line error."""
+    if not str(path).strip():
+        raise DataError(f"{option}: the folder name is empty")
     path = Path(path)
     try:
         path.mkdir(parents=True, exist_ok=True)
@@ -122,6 +126,8 @@ def writable_dir(path: str | Path, option: str = "--out") -> Path:
 
 def writable_file(path: str | Path, option: str = "--out") -> Path:
     """Check now (before any work) that the file ``path`` can be written; its folder is made."""
+    if not str(path).strip():
+        raise DataError(f"{option}: the file name is empty")
     path = Path(path)
     if path.is_dir():
         raise DataError(f"{option} {path}: is a folder, expected a file name")

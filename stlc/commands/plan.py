@@ -13,7 +13,7 @@ import argparse
 import sys
 
 from stlc.commands.compile import parse_options
-from stlc.commands.options import writable_dir
+from stlc.commands.options import finite_float, natural_int, positive_float, writable_dir
 from stlc.commands.output import number, to_json
 
 HELP = ("plan a trajectory for a scenario file (spec + linear system) and check it, or "
@@ -25,10 +25,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="scenario file (.toml); not with --loco")  # fmt: skip
     p.add_argument("--backend", help="planner backend (mip, smooth; default mip; with --loco: "
                    "smooth, mip or alip, default smooth)")  # fmt: skip
-    p.add_argument("--horizon", type=int, metavar="T", help="planning horizon (samples)")
+    p.add_argument("--horizon", type=natural_int, metavar="T", help="planning horizon (samples)")
     p.add_argument("--solver", help="solver (mip: HIGHS or SCIP)")
-    p.add_argument("--time-limit", type=float, metavar="S", help="solver time limit [s]")
-    p.add_argument("--rho-min", type=float, metavar="R", help="require robustness >= R")
+    p.add_argument("--time-limit", type=positive_float, metavar="S",
+                   help="solver time limit [s]")  # fmt: skip
+    p.add_argument("--rho-min", type=finite_float, metavar="R", help="require robustness >= R")
     p.add_argument("--option", action="append", default=[], metavar="NAME=VALUE",
                    help="backend option, e.g. encoding=reduced (repeatable)")  # fmt: skip
     p.add_argument("--out", metavar="DIR", help="write plan.csv, plan.png and plan.json here")

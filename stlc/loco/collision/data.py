@@ -235,8 +235,11 @@ def load(path: str | os.PathLike) -> Dataset:
         raise DataError(f"{path}: no such data set (write one with `stlc collision generate`)")
     try:
         f = np.load(path)
-    except (OSError, ValueError) as err:
-        raise DataError(f"{path}: not a collision data set (.npz): {err}") from err
+    except (OSError, ValueError, EOFError) as err:
+        raise DataError(f"{path}: not a collision data set (.npz): {err or 'empty file'}") \
+            from err
+    if not isinstance(f, np.lib.npyio.NpzFile):
+        raise DataError(f"{path}: not a collision data set (an .npz archive of arrays)")
     need = ("features", "distances", "within_limits", "attempts", "seed", "pairs")
     missing = [k for k in need if k not in f]
     if missing:
