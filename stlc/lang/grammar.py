@@ -44,7 +44,14 @@ _UNSUPPORTED_INFIX = ("since", "unless")
 #: RTAMT's one-letter spellings of those operators; not reserved (they are common signal
 #: names), but named in the hint of an error next to them.
 RTAMT_LETTERS = {"H": "historically", "O": "once", "S": "since", "Y": "prev", "X": "next",
-                 "W": "unless"}  # fmt: skip
+                 "W": "unless", "sX": "s_next", "sY": "s_prev"}  # fmt: skip
+#: RTAMT's file structure that stlc does not take, by the word an error finds.
+_RTAMT_FILE = {
+    "specification": "RTAMT's 'specification NAME' header is not supported; leave it out",
+    "from": "RTAMT's imports are not supported",
+    "import": "RTAMT's imports are not supported",
+    "@": "RTAMT's annotations (@topic) are not supported",
+}
 
 #: Words that cannot name a signal, param, let or spec.
 RESERVED = (
@@ -381,6 +388,12 @@ def _syntax_message(err: pp.ParseBaseException, text: str) -> str:
     expected = err.msg[len("Expected "):] if err.msg.startswith("Expected ") else err.msg
     expected = re.sub(r", found .*", "", expected)
     message = f"syntax error: expected {expected}, found {found}"
+    if expected.startswith("a declaration"):
+        if word in _RTAMT_FILE:
+            return f"{message} ({_RTAMT_FILE[word]})"
+        if re.match(r"\s*\w+\s*=[^=]", text[err.loc:]):
+            return (f"{message} (an RTAMT assertion 'NAME = phi' is written 'spec NAME := phi' "
+                    "here)")  # fmt: skip
     # RTAMT's one-letter operators are names here: say so when one is at or before the error
     before = re.search(r"(\w+)\s*(?:\[[^\]]*\]?)?\s*$", text[: err.loc])
     for w in (word, before.group(1) if before else ""):
