@@ -102,12 +102,12 @@ def _heatmap(args: argparse.Namespace) -> int:
     from stlc.loco.collision.model import CollisionModel
 
     writable_file(args.out)
-    if args.csv:
+    if args.csv is not None:
         writable_file(args.csv, "--csv")
     model = CollisionModel.load(args.weights)
     grid = compute(model, n=args.grid)
     plot(grid, args.out)
-    if args.csv:
+    if args.csv is not None:
         write_csv(grid, args.csv)
     print(
         f"wrote {args.out}: predicted and MuJoCo boundaries (eps = {grid.eps} m) agree on "

@@ -81,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
     for key in ("solver", "time_limit", "rho_min"):
         if getattr(args, key) is not None:
             overrides[key] = getattr(args, key)
-    out = writable_dir(args.out) if args.out else None
+    out = writable_dir(args.out) if args.out is not None else None
     plan = interruptible(lambda: scenario.plan(args.backend, horizon=args.horizon, **overrides),
                          f"planning ({args.backend})")  # fmt: skip
     horizon = scenario.horizon if args.horizon is None else args.horizon

@@ -88,7 +88,7 @@ def run_loco(
 
         stones = Stones.scenario(seed=stones_seed, n=steps + 5)
     planner = make_planner(backend, stones)
-    out_dir = writable_dir(out) if out else None
+    out_dir = writable_dir(out) if out is not None else None
     the_push = Push.parse(push) if push else None
     if push is None and stones is None:
         gait = GaitParams()

@@ -412,8 +412,10 @@ def _parse(element: pp.ParserElement, text: str, filename: str) -> tuple[Source,
     try:
         return source, element.parse_string(_blank_comments(text), parse_all=True)
     except pp.ParseBaseException as err:
-        raise SpecError(_syntax_message(err, text), filename, err.lineno, err.col,
-                        source.line(err.lineno)) from None  # fmt: skip
+        loc = err.loc + len(re.match(r"\s*", text[err.loc:]).group(0))  # at the token found
+        line = pp.lineno(loc, text)
+        raise SpecError(_syntax_message(err, text), filename, line, pp.col(loc, text),
+                        source.line(line)) from None  # fmt: skip
     except RecursionError:
         raise SpecError(
             f"the spec is nested too deeply (more than about {MAX_DEPTH} levels)",
