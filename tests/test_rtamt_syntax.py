@@ -14,14 +14,17 @@ import stlc
 from stlc.backends.mip import compile_mip
 from stlc.backends.mip_solvers import run
 from stlc.errors import SpecError
-from stlc.lang import parse_formula
 
 SIG = {"x": np.array([3.0, 1, 4, 1, 5]), "y": np.array([2.0, 7, 1, 8, 2])}
 
 
+def formula(text: str) -> stlc.Formula:
+    """The formula as a spec file holds it (``stlc eval --formula`` takes the same text)."""
+    return stlc.parse(f"signal x, y\nspec main := {text}\n").formula()
+
+
 def rho(text: str, dt: float = 1.0, t: int = 0) -> float:
-    phi = parse_formula(text, ["x", "y"]).formula()
-    return phi.robustness_trace(SIG, dt=dt)[t]
+    return formula(text).robustness_trace(SIG, dt=dt)[t]
 
 
 ACCEPTED = [
@@ -77,7 +80,7 @@ def test_time_units(text):
 
 
 def test_unbounded_interval_at_every_time():
-    phi = parse_formula("always[2:inf](x >= 2)", ["x", "y"]).formula()
+    phi = formula("always[2:inf](x >= 2)")
     # t = 0: min(4, 1, 5) - 2; t = 1: min(1, 5) - 2; t = 2: 5 - 2; then empty windows
     assert phi.robustness_trace(SIG).tolist() == [-1, -1, 3, math.inf, math.inf]
     assert phi.horizon() == 2  # [2, inf] needs the samples up to t + 2, like always[2, 2]
@@ -89,7 +92,7 @@ def test_unbounded_interval_at_every_time():
                                   "(x >= 1) until[1, inf] (y >= 8)"])
 def test_unbounded_intervals_compile_to_the_monitors_value(text):
     """The MIP backend reads [a, inf] as the monitor does (signals as constants)."""
-    phi = parse_formula(text, ["x", "y"]).formula()
+    phi = formula(text)
     enc = compile_mip(phi, SIG)
     if enc.static:
         value = float(enc.rho.value)
@@ -132,10 +135,10 @@ NOT_SUPPORTED = [
 @pytest.mark.parametrize("text, message", NOT_SUPPORTED)
 def test_unsupported_operators_say_so_where_they_are(text, message):
     with pytest.raises(SpecError) as err:
-        parse_formula(text, ["x", "y"]).formula()
+        formula(text)
     assert err.value.message.startswith(message), err.value.message
     word = message.split("'")[1]
-    assert err.value.col == text.index(word) + 1
+    assert (err.value.line, err.value.col) == (2, len("spec main := ") + text.index(word) + 1)
 
 
 @pytest.mark.parametrize("text, hint", [
@@ -149,7 +152,7 @@ def test_unsupported_operators_say_so_where_they_are(text, message):
 def test_rtamt_one_letter_operators_get_a_hint(text, hint):
     """H, O, S, X, Y, W stay free as signal names; an error next to one names the operator."""
     with pytest.raises(SpecError, match="which stlc does not support; here it is a name") as err:
-        parse_formula(text, ["x", "y"]).formula()
+        formula(text)
     assert hint in err.value.message
     assert stlc.parse("signal H, S\nspec main := H >= S").formula().robustness(
         {"H": [2.0], "S": [1.0]}) == 1.0
