@@ -157,7 +157,7 @@ def _command(d) -> dict[str, tuple[list[str], dict[str, list[str] | None]]]:
                                     "--seed": VALUES, "--threads": VALUES}),
         "collision heatmap": ([], {"--out": [str(d / "h.png"), str(d / "adir"), str(d / "afile/x")],
                                    "--weights": [str(d / "bad.npz"), str(d / "missing.npz")],
-                                   "--grid": ["0", "1", "2", "3", "5", "-1", "abc"],
+                                   "--grid": ["0", "1", "2", "3", "5", "-1", "abc", "100000"],
                                    "--csv": [str(d / "h.csv"), str(d / "adir")]}),
     }  # fmt: skip
 

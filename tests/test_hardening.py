@@ -307,6 +307,7 @@ def test_negative_or_odd_cost_weights(tmp_path, cost, message):
     (["train", "d.npz", "--out", "w.npz", "--lr", "nan"], "argument --lr: must be a finite number"),
     (["heatmap", "--out", "h.png", "--grid", "0"], "argument --grid: must be a whole number >= 2"),
     (["heatmap", "--out", "h.png", "--grid", "1"], "argument --grid: must be a whole number >= 2"),
+    (["heatmap", "--out", "h.png", "--grid", "100000"], "argument --grid: must be at most 1001"),
 ])  # fmt: skip
 def test_collision_number_options_are_usage_errors(argv, message, tmp_path):
     proc = stlc_cmd("collision", *argv, text=True)

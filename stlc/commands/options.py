@@ -21,9 +21,16 @@ def natural_int(text: str) -> int:
     return _int_at_least(text, 0)
 
 
+#: Most points per axis of a grid (``collision heatmap --grid``): 1001^2 points take ~1 GB.
+MAX_GRID = 1001
+
+
 def grid_size(text: str) -> int:
-    """argparse type: a whole number >= 2 (points per axis of a grid)."""
-    return _int_at_least(text, 2)
+    """argparse type: a whole number in 2..MAX_GRID (points per axis of a grid)."""
+    value = _int_at_least(text, 2)
+    if value > MAX_GRID:
+        raise argparse.ArgumentTypeError(f"must be at most {MAX_GRID}, got {value}")
+    return value
 
 
 def positive_float(text: str) -> float:
