@@ -112,7 +112,10 @@ def run(args: argparse.Namespace) -> int:
     module = importlib.import_module(BACKENDS[args.backend])
     if not hasattr(module, "summary"):
         raise DataError(f"the {args.backend} backend does not support stlc compile yet")
-    report = module.summary(phi, horizon + 1, args.dt, **options)
+    from stlc.commands.solving import interruptible
+
+    report = interruptible(lambda: module.summary(phi, horizon + 1, args.dt, **options),
+                           f"compiling ({args.backend})")  # fmt: skip
     warnings = report.pop("warnings", [])
     for w in warnings:
         print(f"warning: {w}", file=sys.stderr)

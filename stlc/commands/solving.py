@@ -1,4 +1,5 @@
-"""Long builds and solves from the command line: Ctrl-C answered at once, a spinner on a TTY.
+"""Long builds and solves from the command line (``stlc plan``, ``stlc compile``): Ctrl-C
+answered at once, a spinner on a TTY.
 
 Python runs signal handlers in the main thread between bytecodes, so a KeyboardInterrupt waits
 until a solver's C code returns (37 s into a HiGHS solve, longer for IPOPT). Here the work runs
