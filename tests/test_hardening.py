@@ -238,11 +238,13 @@ def test_ctrl_c_during_a_highs_solve_exits_at_once():
 
 @pytest.mark.slow
 def test_ctrl_c_during_an_ipopt_solve_exits_at_once():
-    # horizon 100: about 7 s to build, a minute in IPOPT
+    # horizon 100: about 7 s to build (measured on a loaded machine), a minute in IPOPT
     code, waited, err = _interrupt(["plan", BENCH / "reach_avoid.toml", "--horizon", 100,
                                     "--backend", "smooth"], 25)  # fmt: skip
     assert code == 130 and waited < 2, err
-    assert err.strip().startswith("stlc: interrupted during planning (smooth) after")
+    line = err.strip()
+    assert line.startswith("stlc: interrupted during planning (smooth) after")
+    assert float(re.search(r"after ([\d.]+) s", line).group(1)) > 10  # past the build
 
 
 def test_the_spinner_shows_elapsed_time_on_a_terminal(monkeypatch, capsys):
