@@ -217,10 +217,19 @@ def test_collision_generate_does_not_overwrite_without_force(tmp_path, capsys):
     assert data.read_bytes() == b"precious"
 
 
-def _interrupt(argv: list, after: float) -> tuple[int, float, str]:
+def _cpu_seconds(pid: int) -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # utime + stime
+
+
+def _interrupt(argv: list, cpu: float) -> tuple[int, float, str]:
+    """Ctrl-C once the command has used ``cpu`` seconds of CPU (a clock that does not run
+    while a loaded machine keeps it waiting); the exit status, how long it took and stderr."""
     proc = subprocess.Popen([sys.executable, "-m", "stlc", *map(str, argv)], cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
-    time.sleep(after)
+    deadline = time.monotonic() + 300
+    while _cpu_seconds(proc.pid) < cpu and time.monotonic() < deadline:
+        time.sleep(0.1)
     start = time.perf_counter()
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
@@ -228,8 +237,9 @@ def _interrupt(argv: list, after: float) -> tuple[int, float, str]:
 
 
 def test_ctrl_c_during_a_highs_solve_exits_at_once():
-    # reach_avoid at horizon 50: tens of seconds in HiGHS after a build of 0.1 s
-    code, waited, err = _interrupt(["plan", BENCH / "reach_avoid.toml", "--horizon", 50], 8)
+    # reach_avoid at horizon 50: tens of seconds in HiGHS after imports (~2 s) and a build of
+    # 0.1 s, so at 6 s of CPU the solver is running
+    code, waited, err = _interrupt(["plan", BENCH / "reach_avoid.toml", "--horizon", 50], 6)
     assert code == 130 and waited < 2, err
     line = err.strip()
     assert "\n" not in line and line.startswith("stlc: interrupted during planning (mip) after")
@@ -238,9 +248,9 @@ def test_ctrl_c_during_a_highs_solve_exits_at_once():
 
 @pytest.mark.slow
 def test_ctrl_c_during_an_ipopt_solve_exits_at_once():
-    # horizon 100: about 7 s to build (measured on a loaded machine), a minute in IPOPT
+    # horizon 100: imports and about 7 s to build, then a minute in IPOPT
     code, waited, err = _interrupt(["plan", BENCH / "reach_avoid.toml", "--horizon", 100,
-                                    "--backend", "smooth"], 25)  # fmt: skip
+                                    "--backend", "smooth"], 20)  # fmt: skip
     assert code == 130 and waited < 2, err
     line = err.strip()
     assert line.startswith("stlc: interrupted during planning (smooth) after")
