@@ -17,6 +17,9 @@ import pytest
 _repo = Path(__file__).resolve().parents[1]
 # next to the checkout (CI, /work/main), or two levels up (a git worktree under /work/wt/)
 _candidates = [_repo.parent / "shared" / "menagerie", _repo.parent.parent / "shared" / "menagerie"]
+# offscreen rendering (snapshots, --video): MuJoCo picks its GL backend at import, so before it
+if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+    os.environ["MUJOCO_GL"] = "egl"
 if "MENAGERIE_ROOT" not in os.environ:
     for _local in _candidates:
         if (_local / "agility_cassie").is_dir():

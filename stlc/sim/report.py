@@ -170,14 +170,49 @@ def plot_phase(result: EpisodeResult, path: str) -> None:
     plt.close(fig)
 
 
+class _Frames:
+    """Offscreen renderer of logged poses (the floor and the meshes, the tracking camera)."""
+
+    def __init__(self, result: EpisodeResult, height: int = 480, width: int = 640) -> None:
+        import mujoco
+
+        from stlc.sim.scene import build_model
+
+        self.mujoco, self.result = mujoco, result
+        self.model = build_model()
+        self.data = mujoco.MjData(self.model)
+        self.renderer = mujoco.Renderer(self.model, height, width)
+        self.option = mujoco.MjvOption()
+        self.option.geomgroup[:] = [1, 0, 1, 0, 0, 0]  # the floor and the meshes, no capsules
+
+    def at(self, t: float) -> np.ndarray:
+        """The frame (height, width, 3) of the logged pose nearest after time ``t``."""
+        times = self.result.log["t"]
+        i = min(int(np.searchsorted(times, t)), times.size - 1)
+        self.data.qpos[:] = self.result.qpos[i]
+        self.mujoco.mj_forward(self.model, self.data)
+        self.renderer.update_scene(self.data, camera="track", scene_option=self.option)
+        return self.renderer.render()
+
+    def close(self) -> None:
+        self.renderer.close()
+
+
+def _open_frames(result: EpisodeResult) -> tuple[_Frames | None, str]:
+    """A renderer, or why there is none (no offscreen GL context)."""
+    try:
+        return _Frames(result), ""
+    except Exception as err:  # no GL context: MUJOCO_GL unset or unusable
+        return None, (
+            f"offscreen rendering failed ({type(err).__name__}: {err}); set MUJOCO_GL=egl or "
+            "MUJOCO_GL=osmesa"
+        )
+
+
 def render_snapshots(result: EpisodeResult, out: str, count: int) -> str | None:
     """Render ``count`` frames (spread over the episode, the push included) as PNGs.
 
     Returns None on success, else why rendering was skipped (no offscreen GL)."""
-    import mujoco
-
-    from stlc.sim.scene import build_model
-
     if result.qpos.size == 0:
         return None
     t = result.log["t"]
@@ -186,25 +221,42 @@ def render_snapshots(result: EpisodeResult, out: str, count: int) -> str | None:
         times[min(range(count), key=lambda k: abs(times[k] - result.push_time))] = (
             result.push_time + result.config.push.duration
         )
-    try:
-        model = build_model()
-        data = mujoco.MjData(model)
-        renderer = mujoco.Renderer(model, 480, 640)
-    except Exception as err:  # no GL context: MUJOCO_GL unset or unusable
-        return (
-            f"snapshots skipped: offscreen rendering failed ({type(err).__name__}: {err}); set "
-            "MUJOCO_GL=egl or MUJOCO_GL=osmesa"
-        )
+    frames, why = _open_frames(result)
+    if frames is None:
+        return f"snapshots skipped: {why}"
     plt = _plt()
-    option = mujoco.MjvOption()
-    option.geomgroup[:] = [1, 0, 1, 0, 0, 0]  # the floor and the meshes, no capsules
     try:
         for k, tk in enumerate(sorted(times)):
             i = min(int(np.searchsorted(t, tk)), t.size - 1)
-            data.qpos[:] = result.qpos[i]
-            mujoco.mj_forward(model, data)
-            renderer.update_scene(data, camera="track", scene_option=option)
-            plt.imsave(os.path.join(out, f"snapshot_{k}_t{t[i]:.2f}.png"), renderer.render())
+            plt.imsave(os.path.join(out, f"snapshot_{k}_t{t[i]:.2f}.png"), frames.at(tk))
     finally:
-        renderer.close()
+        frames.close()
     return None
+
+
+def render_video(result: EpisodeResult, path: str, fps: int = 30, slowdown: float = 1.0) -> str:
+    """The episode as an MP4 video (``fps`` frames per second of video, ``slowdown`` times
+    slower than real time). Needs offscreen GL and the ``video`` extra (imageio-ffmpeg).
+    Returns a line saying what was written; raises DataError when it cannot be written."""
+    from stlc.errors import DataError
+
+    try:
+        import imageio_ffmpeg
+    except ImportError:
+        raise DataError("--video needs imageio-ffmpeg: pip install 'stlc[video]'") from None
+    if result.qpos.size == 0:
+        raise DataError("--video: the episode has no logged poses")
+    frames, why = _open_frames(result)
+    if frames is None:
+        raise DataError(f"--video: {why}")
+    t = result.log["t"]
+    times = np.arange(t[0], t[-1], 1.0 / (fps * slowdown))
+    writer = imageio_ffmpeg.write_frames(path, (640, 480), fps=fps, macro_block_size=1)
+    try:
+        writer.send(None)
+        for tk in times:
+            writer.send(np.ascontiguousarray(frames.at(tk)))
+    finally:
+        writer.close()
+        frames.close()
+    return f"wrote {path}: {times.size} frames, {times.size / fps:.1f} s of video"
