@@ -18,7 +18,7 @@ import time
 from functools import partial
 from pathlib import Path
 
-from stlc.loco.alip import AlipPlanner
+from stlc.loco.alip import RomAlipPlanner
 from stlc.loco.mpc import StlMpc
 from stlc.loco.plots import plot_push_grid
 from stlc.loco.push import PAPER_GRID
@@ -26,7 +26,7 @@ from stlc.loco.romsim import max_recovered, run_grid
 
 #: Planner name -> picklable factory (its ``name`` is the CSV's planner column).
 PLANNERS = {
-    "alip": AlipPlanner,
+    "alip": RomAlipPlanner,
     "smooth-mpc": partial(StlMpc, backend="smooth"),
     "mip-mpc": partial(StlMpc, backend="mip"),
 }

@@ -20,11 +20,12 @@ from pathlib import Path
 
 import numpy as np
 
-from stlc.loco.alip import AlipPlanner
+from stlc.loco.alip import RomAlipPlanner
 from stlc.loco.mpc import StlMpc
 from stlc.loco.plots import plot_stones_episode
 from stlc.loco.romsim import simulate
-from stlc.loco.stones import Stones, foothold_sequence, footholds_on_stones
+from stlc.loco.specs import footholds_on_stones
+from stlc.loco.stones import Stones, foothold_sequence
 
 
 def main() -> None:
@@ -56,7 +57,7 @@ def main() -> None:
               f"{', '.join(f'{m:.2f}' for m in margins)}; {ep.reason}; {ep.n_solves} solves, "
               f"{ep.fallbacks} fallbacks, {time.perf_counter() - start:.0f} s")  # fmt: skip
     # the baseline, which knows nothing of the stones: how many footholds it misses
-    ep = simulate(AlipPlanner(), None, steps_after=args.steps)
+    ep = simulate(RomAlipPlanner(), None, steps_after=args.steps)
     margins = stones.margin(foothold_sequence(ep))
     episodes["alip (no stones)"] = ep
     report["alip"] = {"foothold_margins": margins.tolist(), "misses": int((margins <= 0).sum())}

@@ -65,7 +65,6 @@ def grid():
 
 def cases() -> list[Case]:
     """The seeded states: 10 with the default specs, 2 on stones, 2 with collision MLPs."""
-    from stlc.loco.alip import AlipPlanner
     from stlc.loco.push import Push
     from stlc.loco.rom import GaitParams, NominalGait, Stance
     from stlc.loco.romsim import simulate
@@ -76,15 +75,9 @@ def cases() -> list[Case]:
            Case("default", nom.state(Stance.RIGHT, 0.0), Stance.RIGHT, 0.0),
            Case("default", nom.state(Stance.LEFT, 0.3), Stance.LEFT, 0.3)]
     for force, direction, phase, picks in PUSHED:
-        calls = []
-
-        class Recorder(AlipPlanner):
-            def solve(self, x, stance, elapsed, foot=None):  # noqa: ANN001, ANN201
-                calls.append((np.array(x), stance, float(elapsed), np.array(foot)))
-                return super().solve(x, stance, elapsed, foot)
-
-        simulate(Recorder(gait), Push(force, direction, phase))
-        out += [Case("default", *calls[i]) for i in picks]
+        recorder = _recorder_class()(gait)
+        simulate(recorder, Push(force, direction, phase))
+        out += [Case("default", *recorder.calls[i]) for i in picks]
     out += [Case("stones", nom.state(Stance.LEFT, 0.1), Stance.LEFT, 0.1,
                  np.array([0.0, 0.15, 0.0])),
             Case("stones", nom.state(Stance.RIGHT, 0.0), Stance.RIGHT, 0.0,
@@ -93,6 +86,23 @@ def cases() -> list[Case]:
     out += [Case("collision", nom.state(Stance.RIGHT, 0.05), Stance.RIGHT, 0.05),
             Case("collision", pushed.x, pushed.stance, pushed.elapsed)]
     return out
+
+
+def _recorder_class() -> type:
+    from stlc.loco.alip import RomAlipPlanner
+
+    class Recorder(RomAlipPlanner):
+        """The ALIP planner, recording the arguments of its solves."""
+
+        def __init__(self, *args: Any, **kwargs: Any) -> None:
+            super().__init__(*args, **kwargs)
+            self.calls: list[tuple] = []
+
+        def solve(self, x, stance, elapsed, foot=None):
+            self.calls.append((np.array(x), stance, float(elapsed), np.array(foot)))
+            return super().solve(x, stance, elapsed, foot)
+
+    return Recorder
 
 
 def planner(backend: str, kind: str) -> Any:
@@ -140,11 +150,11 @@ def plan_record(plan: Any) -> dict[str, np.ndarray]:
 
 def grid_rows(planner_name: str) -> list[dict[str, str]]:
     """The grid rows of ``"alip"`` or ``"smooth-mpc"`` on :func:`grid` (fields GRID_FIELDS)."""
-    from stlc.loco.alip import AlipPlanner
+    from stlc.loco.alip import RomAlipPlanner
     from stlc.loco.mpc import StlMpc
     from stlc.loco.romsim import run_grid
 
-    factory = AlipPlanner if planner_name == "alip" else partial(StlMpc, backend="smooth")
+    factory = RomAlipPlanner if planner_name == "alip" else partial(StlMpc, backend="smooth")
     with tempfile.TemporaryDirectory() as tmp:
         rows = run_grid(factory, Path(tmp) / "grid.csv", grid=grid(), progress=False)
     return [{k: r[k] for k in GRID_FIELDS} for r in rows]

@@ -63,8 +63,24 @@ def test_semantic_error(body, params, message, line, col):
     assert str(e).startswith(f"<string>:{line}:{col}: error: ")
 
 
+def _raise_site(err: BaseException) -> tuple[str, int]:
+    """File and line of the raise statement that threw ``err`` (its innermost frame)."""
+    tb = err.__traceback__
+    while tb.tb_next is not None:
+        tb = tb.tb_next
+    return tb.tb_frame.f_code.co_filename, tb.tb_lineno
+
+
 def test_at_least_fifteen_distinct_semantic_errors():
-    assert len({m for _, _, m, _, _ in SEMANTIC}) >= 15
+    """The table exercises at least 15 different checks of the binder, counted by where the
+    errors are raised (distinct raise statements), not by the table's own messages."""
+    sites = set()
+    for body, params, _, _, _ in SEMANTIC:
+        with pytest.raises(SpecError) as err:
+            stlc.parse(BASE + body).formula(None, **params)
+        sites.add(_raise_site(err.value))
+    assert all(site[0].endswith(("bind.py", "grammar.py")) for site in sites), sites
+    assert len(sites) >= 15, sorted(sites)
 
 
 def test_unknown_spec_name_and_template_as_main():

@@ -6,12 +6,13 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from stlc.loco.alip import AlipPlanner
-from stlc.loco.mpc import StlMpc, first_step_bounds, load_specs, rollout, shift_plan, spec_params
+from stlc.loco.alip import RomAlipPlanner
+from stlc.loco.mpc import StlMpc, first_step_bounds, rollout, shift_plan
 from stlc.loco.riemannian import RiemannianBox
 from stlc.loco.rom import GaitParams, NominalGait, Stance, mirror, reset, taylor_step
 from stlc.loco.romsim import simulate
-from stlc.loco.stones import Stones, foothold_sequence, footholds_on_stones
+from stlc.loco.specs import REACH_MARGIN, footholds_on_stones, load_specs, spec_params
+from stlc.loco.stones import Stones, foothold_sequence
 
 GAIT = GaitParams()
 NOM = NominalGait.of(GAIT)
@@ -40,6 +41,31 @@ def _assert_rom_plan(plan, mpc, x0, elapsed):
     assert np.all(plan.T[1:] <= mpc.T_bounds[1] + 1e-6)
 
 
+def _rho_by_hand(plan, spec):
+    """The robustness of ``mpc`` or ``mpc_each`` (specs/loco.stl) on a plan, computed from its
+    knot states with RiemannianBox and the specs' formulas written out here (not the monitor,
+    not LocoPlan.signals): per knot row, the keyframe band and rho_riem; the best row of the
+    last step (and, for mpc_each, of each full step before it, without its next touchdown
+    row); the treadmill edges (the spec's defaults +/-1.5 m, unit 0.1 m) and the reach over
+    every row."""
+    N, Kp = plan.n_segments - 1, plan.knots
+    rows = [(j, k) for j in range(N + 1) for k in range(Kp)] + [(N, Kp)]
+    x = np.array([plan.x[j, k] for j, k in rows])
+    legs = [plan.stance[j] for j, _ in rows]
+    key = np.array([
+        min(1 - abs(xi[0]) / BOX.keyframe_tol, BOX.rho(xi, leg))
+        for xi, leg in zip(x, legs, strict=True)
+    ])
+    terms = [key[N * Kp:].max()]
+    if spec == "mpc_each":
+        terms += [key[j * Kp:(j + 1) * Kp].max() for j in range(1, N)]
+    p_sw_y = x[:, 7]
+    terms.append(np.minimum((1.5 - p_sw_y) / 0.1, (p_sw_y + 1.5) / 0.1).min())
+    reach = GAIT.reach
+    terms.append(((reach**2 - x[:, 0] ** 2 - x[:, 1] ** 2) / (2 * reach * REACH_MARGIN)).min())
+    return min(terms)
+
+
 def _last_keyframe_rho(plan):
     """rho_riem of the best knot of the last step, by RiemannianBox (not the spec)."""
     x = plan.x[-1]
@@ -56,8 +82,8 @@ def test_plan_from_the_nominal_keyframe_satisfies_the_spec(backend, smooth):
     x0 = NOM.keyframe(Stance.LEFT)
     plan = mpc.solve(x0, Stance.LEFT, elapsed)
     assert plan.status in ("optimal", "feasible"), plan.message
-    assert plan.spec == mpc.specs[0] and plan.rho_check > 0.5
-    assert plan.rho_check == pytest.approx(mpc.check(plan))
+    assert plan.spec == mpc.specs[0] == "mpc_each" and plan.rho_check > 0.5
+    assert plan.rho_check == pytest.approx(_rho_by_hand(plan, "mpc_each"), abs=1e-9)
     assert _last_keyframe_rho(plan) > 0.5
     assert plan.stance == (Stance.LEFT, Stance.RIGHT, Stance.LEFT)
     _assert_rom_plan(plan, mpc, x0, elapsed)
@@ -141,11 +167,12 @@ def test_failed_solve_falls_back_to_the_shifted_previous_plan(backend):
     assert second.status == "fallback" and mpc.specs[0] in second.message
     np.testing.assert_allclose(second.x, shifted.x)
     np.testing.assert_allclose(second.T, shifted.T)
-    assert second.rho_check == pytest.approx(mpc.check(second)) and second.rho_check > 0
+    assert second.rho_check == pytest.approx(_rho_by_hand(second, "mpc"), abs=1e-9)
+    assert second.rho_check > 0
 
 
 def test_shift_plan_within_a_step_and_across_a_touchdown():
-    plan = AlipPlanner(GAIT).solve(NOM.state(Stance.LEFT, 0.0), Stance.LEFT, 0.0)
+    plan = RomAlipPlanner(GAIT).solve(NOM.state(Stance.LEFT, 0.0), Stance.LEFT, 0.0)
     x = NOM.state(Stance.LEFT, 0.08)
     b = first_step_bounds(0.08, GAIT, (GAIT.T_min, GAIT.T_max))
     s = shift_plan(plan, x, Stance.LEFT, 0.08, b, GAIT)
@@ -188,7 +215,7 @@ def test_collision_hook_holds_at_every_knot(backend):
             values.append(np.asarray(g(state)).ravel())
     assert np.min(values) >= mpc.eps - 1e-5
     assert np.isclose(np.min(values), mpc.eps, atol=1e-3)  # it binds
-    free = AlipPlanner(GAIT).solve(NOM.state(Stance.LEFT, 0.1), Stance.LEFT, 0.1)
+    free = RomAlipPlanner(GAIT).solve(NOM.state(Stance.LEFT, 0.1), Stance.LEFT, 0.1)
     assert np.abs(free.x[..., 7]).max() > 0.25
 
 
@@ -209,7 +236,7 @@ def test_one_plan_puts_both_footholds_on_stones():
     stones = Stones.scenario(seed=0, n=4)
     start = np.array([0.0, -0.15, 0.0])  # the right foot, on stone 0
     x = NOM.state(Stance.RIGHT, 0.0)
-    nominal = AlipPlanner(GAIT).solve(x, Stance.RIGHT, 0.0, foot=start)
+    nominal = RomAlipPlanner(GAIT).solve(x, Stance.RIGHT, 0.0, foot=start)
     assert stones.margin((nominal.origin + nominal.footholds)[1:]).min() < 0
     mpc = StlMpc(stones=stones)
     plan = mpc.solve(x, Stance.RIGHT, 0.0, foot=start)
@@ -229,5 +256,5 @@ def test_stepping_stone_walk(backend):
     assert ep.fallbacks == 0
     assert footholds_on_stones(ep, stones) > 0
     assert stones.margin(foothold_sequence(ep)).min() > 0
-    baseline = simulate(AlipPlanner(GAIT), None, steps_after=6)
+    baseline = simulate(RomAlipPlanner(GAIT), None, steps_after=6)
     assert (stones.margin(foothold_sequence(baseline)) < 0).sum() >= 3

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from stlc.errors import DataError
-from stlc.loco.alip import AlipPlanner
+from stlc.loco.alip import RomAlipPlanner
 from stlc.loco.plan import LocoPlan
 from stlc.loco.rom import Y_NAMES, GaitParams, NominalGait, Stance, reset, taylor_step
 
@@ -15,7 +15,7 @@ K = GAIT.knots
 
 def _plan(elapsed=0.1, stance=Stance.LEFT, x=None):
     x = NOM.state(stance, elapsed) if x is None else x
-    return AlipPlanner(GAIT).solve(x, stance, elapsed)
+    return RomAlipPlanner(GAIT).solve(x, stance, elapsed)
 
 
 def test_plan_layout_as_a_spec_signal():
@@ -69,5 +69,5 @@ def test_plan_validation():
     with pytest.raises(DataError, match="positive"):
         LocoPlan(x=p.x, u=p.u, T=-p.T, stance=p.stance)
     with pytest.raises(DataError, match="elapsed"):
-        AlipPlanner(GAIT).solve(NOM.state(Stance.LEFT, 0.0), Stance.LEFT, GAIT.T_nom)
+        RomAlipPlanner(GAIT).solve(NOM.state(Stance.LEFT, 0.0), Stance.LEFT, GAIT.T_nom)
     assert p.ok and p.rho is None and p.planner == "alip"

@@ -10,7 +10,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from stlc.errors import DataError
-from stlc.loco.alip import AlipPlanner
+from stlc.loco.alip import RomAlipPlanner
 from stlc.loco.plots import plot_episode, plot_push_grid
 from stlc.loco.push import Push, PushGrid
 from stlc.loco.riemannian import RiemannianBox
@@ -23,7 +23,7 @@ BOX = RiemannianBox.of(GAIT)
 
 
 def test_unperturbed_alip_walks_the_nominal_gait():
-    ep = simulate(AlipPlanner(GAIT))
+    ep = simulate(RomAlipPlanner(GAIT))
     assert ep.recovered and ep.reason == "recovered"
     assert ep.n_solves == 5 * GAIT.knots  # warm-up + pushed step + 3 steps, 10 replans each
     assert [k.step for k in ep.keyframes] == [-1, 0, 1, 2, 3]
@@ -38,7 +38,7 @@ def test_unperturbed_alip_walks_the_nominal_gait():
 
 def test_pushed_com_follows_the_ode_with_the_force():
     push = Push(force=150.0, direction=240.0, phase=0.4)
-    ep = simulate(AlipPlanner(GAIT), push)
+    ep = simulate(RomAlipPlanner(GAIT), push)
     t0, t1 = ep.push_window
     assert t0 == pytest.approx(GAIT.T_nom * (1 + push.phase))
     rows = np.flatnonzero(ep.step == 0)
@@ -59,14 +59,14 @@ def test_pushed_com_follows_the_ode_with_the_force():
 
 
 def test_keyframes_are_exact_apexes():
-    ep = simulate(AlipPlanner(GAIT), Push.parse("120@300:0.25"))
+    ep = simulate(RomAlipPlanner(GAIT), Push.parse("120@300:0.25"))
     for k in ep.keyframes:
         assert abs(k.x[0]) < 1e-9
         assert k.rho == pytest.approx(float(BOX.rho(k.x, k.stance)))
 
 
 def test_recovery_and_its_failure_modes():
-    planner = AlipPlanner(GAIT)
+    planner = RomAlipPlanner(GAIT)
     wide = simulate(planner, Push.parse("100@270:0.5"))  # a wide step during left stance
     assert wide.recovered and wide.first_inside == 2
     assert wide.keyframe_rho(1) < 0 < wide.keyframe_rho(2)
@@ -84,7 +84,7 @@ class _Failing:
     name = "failing"
 
     def __init__(self, fail_after=None, stretch=1.0):
-        self.inner, self.fail_after, self.calls = AlipPlanner(GAIT), fail_after, 0
+        self.inner, self.fail_after, self.calls = RomAlipPlanner(GAIT), fail_after, 0
         self.stretch = stretch
 
     def reset(self):
@@ -106,19 +106,19 @@ def test_planner_failures_end_or_flag_the_episode():
     endless = simulate(_Failing(stretch=10.0))  # a planner that never lets the foot land
     assert not endless.recovered and endless.reason.startswith("no touchdown")
     with pytest.raises(DataError):
-        simulate(AlipPlanner(GAIT), recover_by=4, steps_after=3)
+        simulate(RomAlipPlanner(GAIT), recover_by=4, steps_after=3)
 
 
 def test_grid_runner_resumes_and_summarises(tmp_path):
     csv_path = tmp_path / "grid.csv"
     small = PushGrid(forces=(80.0, 400.0), directions=(0.0, 270.0), phases=(0.5,))
-    first = run_grid(AlipPlanner, csv_path, PushGrid((80.0,), (0.0, 270.0), (0.5,)),
+    first = run_grid(RomAlipPlanner, csv_path, PushGrid((80.0,), (0.0, 270.0), (0.5,)),
                      progress=False)
     assert len(first) == 2
-    rows = run_grid(functools.partial(AlipPlanner, GAIT), csv_path, small, jobs=2,
+    rows = run_grid(functools.partial(RomAlipPlanner, GAIT), csv_path, small, jobs=2,
                     progress=False)
     assert len(rows) == 4 and len(read_rows(csv_path)) == 4  # nothing ran twice
-    fresh = run_grid(AlipPlanner, tmp_path / "fresh.csv", small, progress=False)
+    fresh = run_grid(RomAlipPlanner, tmp_path / "fresh.csv", small, progress=False)
     key = sorted((r["force"], r["direction"], r["recovered"], r["reason"]) for r in rows)
     assert key == sorted((r["force"], r["direction"], r["recovered"], r["reason"])
                          for r in fresh)
@@ -136,7 +136,7 @@ def test_max_recovered_is_the_monotone_threshold():
 
 
 def test_episode_plot(tmp_path):
-    ep = simulate(AlipPlanner(GAIT), Push.parse("150@270:0.25"))
+    ep = simulate(RomAlipPlanner(GAIT), Push.parse("150@270:0.25"))
     assert plot_episode(ep, tmp_path / "ep.png").stat().st_size > 10_000
     other = tmp_path / "other.csv"
     other.write_text("a,b\n1,2\n")

@@ -4,10 +4,10 @@ hand formulas), and the spec signals of LocoPlan."""
 import numpy as np
 import pytest
 
-from stlc.loco.alip import AlipPlanner
-from stlc.loco.mpc import bind_spec, load_specs, spec_params
+from stlc.loco.alip import RomAlipPlanner
 from stlc.loco.riemannian import RiemannianBox
 from stlc.loco.rom import Y_NAMES, GaitParams, NominalGait, Stance
+from stlc.loco.specs import bind_spec, load_specs, spec_params
 from stlc.loco.stones import Stones
 
 GAIT = GaitParams()
@@ -121,7 +121,7 @@ def test_stones_spec_matches_the_rotated_rectangles():
 
 def test_plan_signals_side_and_world_feet():
     origin = np.array([1.0, -0.15, 0.0])
-    plan = AlipPlanner(GAIT).solve(NOM.state(Stance.RIGHT, 0.1), Stance.RIGHT, 0.1, foot=origin)
+    plan = RomAlipPlanner(GAIT).solve(NOM.state(Stance.RIGHT, 0.1), Stance.RIGHT, 0.1, foot=origin)
     sig = plan.signals()
     assert set(Y_NAMES) | {"side", "foot_x", "foot_y"} == set(sig)
     np.testing.assert_array_equal(sig["side"][[0, K - 1, K, 2 * K, -1]], [-1, -1, 1, -1, -1])

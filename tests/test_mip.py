@@ -13,10 +13,10 @@ from hypothesis import strategies as st
 
 import stlc
 from stlc.backends.mip import BigMWarning, compile_mip
-from stlc.backends.mip_solvers import run
 from stlc.core import Always, Const, Eventually, Not, Num, Pred, Signal, Until, and_of, or_of
 from stlc.errors import DataError, NonlinearPredicateError
 from stlc.formula import Formula
+from stlc.synth.mip_solvers import run
 from tests.strategies import SIGNALS, formulas, signal_arrays
 
 X, Y = Signal("x"), Signal("y")
@@ -24,7 +24,7 @@ ALL_OPS = (">=", "<=", ">", "<", "==", "!=")
 
 
 def maximise(enc, solver="HIGHS", extra=()):
-    """Solve with the planner's solver settings (stlc.backends.mip_solvers)."""
+    """Solve with the planner's solver settings (stlc.synth.mip_solvers)."""
     prob = cp.Problem(cp.Maximize(enc.rho), list(enc.constraints) + list(extra))
     out = run(prob, solver)
     assert out.status == "optimal", out.message
@@ -264,7 +264,7 @@ def test_pair_bound_is_the_lp_optimum():
     max_{s in box} min(a1 s + c1, a2 s + c2) on random pairs."""
     from scipy.optimize import linprog
 
-    from stlc.backends.mip import _pair_sup
+    from stlc.backends.mip.expand import pair_sup as _pair_sup
 
     rng = np.random.default_rng(7)
     for _ in range(200):

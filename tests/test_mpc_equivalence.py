@@ -41,11 +41,13 @@ def _planner(backend: str, kind: str):
     return planner(backend, kind)
 
 
-def _params():
-    for backend in BACKENDS:
-        for i in range(N_CASES):
-            marks = () if (backend, i) in FAST else (pytest.mark.slow,)
-            yield pytest.param(backend, i, marks=marks, id=f"{backend}-{i}")
+def _params() -> list:
+    return [
+        pytest.param(backend, i, marks=() if (backend, i) in FAST else (pytest.mark.slow,),
+                     id=f"{backend}-{i}")
+        for backend in BACKENDS
+        for i in range(N_CASES)
+    ]
 
 
 def test_the_record_holds_every_case():

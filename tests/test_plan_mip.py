@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 import stlc
-from stlc.backends.mip import reachable_bounds
 from stlc.errors import DataError, NonlinearPredicateError
 from stlc.scenario import load_scenario
 from stlc.synth import Cost, LinearSystem, plan
+from stlc.synth.mip import reachable_bounds
 
 BENCH = Path(__file__).resolve().parents[1] / "specs" / "benchmarks"
 SCENARIOS = ("reach_avoid", "either_or")

@@ -98,13 +98,13 @@ def test_bad_references_are_data_errors():
 
 
 def test_a_rom_plan_becomes_a_reference_with_its_knots_and_footholds():
-    from stlc.loco.alip import AlipPlanner
+    from stlc.loco.alip import RomAlipPlanner
     from stlc.loco.reference import reference_from_plan
     from stlc.loco.rom import GaitParams, NominalGait
 
     gait = GaitParams()
     x = NominalGait.of(gait).state(Stance.LEFT, 0.1)
-    plan = AlipPlanner(gait=gait).solve(x, Stance.LEFT, 0.1)
+    plan = RomAlipPlanner(gait=gait).solve(x, Stance.LEFT, 0.1)
     ref = reference_from_plan(plan, 2.0, com_height=gait.h)
     K = plan.knots
     assert ref.stance is Stance.LEFT

@@ -335,7 +335,7 @@ def test_bad_input():
 def test_block_windows_equal_direct_sums(method):
     # Nested long windows need the inner window at many times: the block decomposition must
     # give the same flat smooth operator as summing each window directly.
-    from stlc.backends import smooth
+    from stlc.backends.smooth import operators as smooth
 
     node = Always(0, 20, Eventually(3, 15, Or((Pred(X, ">=", Num(1.0)), Pred(Y, "<=", Num(
         -0.5))))))  # fmt: skip

@@ -10,13 +10,14 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from stlc.backends.smooth import SmoothPlanner, compile_smooth
+from stlc.backends.smooth import compile_smooth
 from stlc.cli import main
 from stlc.core import Always, And, Eventually, Not, Num, Pred, Signal
 from stlc.errors import DataError
 from stlc.formula import Formula
 from stlc.scenario import load_scenario
 from stlc.synth import Cost, LinearSystem, NonlinearSystem, plan, plan_problem
+from stlc.synth.smooth import SmoothPlanner
 
 P, V = Signal("p"), Signal("v")
 

@@ -37,9 +37,9 @@ def make_planner(backend: str, stones: Any = None) -> Planner:
         if stones is not None:
             raise DataError("--stones needs an STL-MPC backend (smooth or mip): ALIP knows "
                             "nothing of stones")  # fmt: skip
-        from stlc.loco.alip import AlipPlanner
+        from stlc.loco.alip import RomAlipPlanner
 
-        return AlipPlanner()
+        return RomAlipPlanner()
     from stlc.loco.mpc import StlMpc
 
     return StlMpc(backend=backend, stones=stones)
@@ -93,8 +93,8 @@ def run_loco(
         x = NominalGait.of(gait).keyframe(Stance.LEFT)
         plan = planner.solve(x, Stance.LEFT, gait.T_nom / 2)
         if plan.rho_check is None:  # ALIP: check it against the MPC's first spec
-            from stlc.loco.mpc import DEFAULT_SPECS, bind_spec
             from stlc.loco.riemannian import RiemannianBox
+            from stlc.loco.specs import DEFAULT_SPECS, bind_spec
 
             phi = bind_spec(DEFAULT_SPECS[0], gait, RiemannianBox.of(gait), plan.n_segments - 1)
             plan = _with_check(plan, phi)
@@ -121,7 +121,8 @@ def run_loco(
              f"  {ep.n_solves} solves ({ep.fallbacks} fallbacks), mean "
              f"{1000 * report['mean_solve_time']:.1f} ms"]  # fmt: skip
     if stones is not None:
-        from stlc.loco.stones import foothold_sequence, footholds_on_stones
+        from stlc.loco.specs import footholds_on_stones
+        from stlc.loco.stones import foothold_sequence
 
         margins = stones.margin(foothold_sequence(ep))
         report["on_stones"] = footholds_on_stones(ep, stones)

@@ -33,7 +33,7 @@ The clamp keeps the new foot from crossing the stance foot (a lateral gap of at 
 the predicted touchdown CoM (the step length is shortened to fit). The MuJoCo ALIP planner
 uses this same function with the simulator's measured L.
 
-:class:`AlipPlanner` wraps the law as a ROM planner returning a :class:`LocoPlan` (the baseline
+:class:`RomAlipPlanner` wraps the law as a ROM planner returning a :class:`LocoPlan` (the baseline
 of the push-recovery comparison): fixed step duration T_nom, the law applied at every replan,
 and the horizon rolled out with the exact flow so that the plan has the same shape as the
 STL-MPC's.
@@ -153,7 +153,7 @@ def _clamp(
 
 
 @dataclass
-class AlipPlanner:
+class RomAlipPlanner:
     """The ALIP baseline as a ROM planner (see the module docstring).
 
     Each ``solve`` places the next foothold with :func:`alip_step` and rolls the law out over

@@ -13,10 +13,14 @@ plan layout of :mod:`stlc.loco.plan`) it solves::
 and pins the swing-foot height to ``swing_height * swing_profile(phase)`` at every other knot
 (the ROM has no ground; the same profile as the ALIP baseline, so the two differ only where
 they decide). phi is a spec of ``specs/loco.stl`` / ``specs/stones.stl`` (default ``mpc``:
-phi_loco within the legs' reach), bound once with the numbers of :class:`GaitParams`,
-:class:`~stlc.loco.riemannian.Margins` and the stones: the backends see nothing of locomotion.
+phi_loco within the legs' reach), bound once (:mod:`stlc.loco.specs`) with the numbers of
+:class:`GaitParams`, :class:`~stlc.loco.riemannian.Margins` and the stones: the spec compilers
+(``stlc.backends``) see nothing of locomotion.
 
-Backends (the modules :mod:`stlc.loco.mpc_smooth` and :mod:`stlc.loco.mpc_mip`):
+Backends (the modules :mod:`stlc.loco.mpc_smooth` and :mod:`stlc.loco.mpc_mip`) are built from
+an :class:`~stlc.loco.mpc_problem.MpcProblem` (one per spec and stance leg of segment 0) and
+share the transcription of :mod:`stlc.loco.transcription` (the knot signals, the swing-height
+pin, the collision knots):
 
 - ``"smooth"``: IPOPT on the smooth robustness rho~ (``stlc.compile_smooth``), T free. The NLP
   is built once per stance leg of segment 0 and re-solved with the measured state, the elapsed
@@ -39,36 +43,22 @@ import importlib
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
-from functools import cache
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from stlc.errors import DataError
 from stlc.formula import Formula
-from stlc.loco.alip import AlipPlanner
+from stlc.loco.alip import RomAlipPlanner
+from stlc.loco.mpc_problem import MpcBackend, MpcProblem
 from stlc.loco.plan import LocoPlan
 from stlc.loco.riemannian import Margins, RiemannianBox
 from stlc.loco.rom import N_STATE, GaitParams, Stance, discrete_matrices, reset
+from stlc.loco.specs import DEFAULT_SPECS, REACH_MARGIN, STONE_SPECS, bind_spec
 from stlc.loco.stones import Stones
 
-#: The locomotion specs (stones.stl includes loco.stl, so one file has every name).
-SPEC_FILE = Path(__file__).resolve().parents[1] / "specs" / "stones.stl"
-
-#: Backend name -> module with a ``Backend(mpc, stance)`` class (see :class:`StlMpc`).
+#: Backend name -> module with a ``Backend(problem: MpcProblem)`` class (an MpcBackend).
 BACKENDS = {"smooth": "stlc.loco.mpc_smooth", "mip": "stlc.loco.mpc_mip"}
-
-#: Unit of the reach predicate (m): (reach - |p_com|) / REACH_MARGIN near the bound, so it is
-#: ~4 on the nominal gait and only binds within a few centimetres of the legs' reach.
-REACH_MARGIN = 0.1
-
-#: The MPC's specs in priority order (see :class:`StlMpc`): every planned step's keyframe
-#: inside the region, else the paper's phi_loco (the last step's), both within the reach.
-DEFAULT_SPECS = ("mpc_each", "mpc")
-#: The same on stepping stones.
-STONE_SPECS = ("mpc_each_stones", "mpc_stones")
 
 #: The collision threshold eps of constraint (7) (m), the paper's value.
 COLLISION_EPS = 0.03
@@ -76,52 +66,9 @@ COLLISION_EPS = 0.03
 _FLIP_U = np.array([1.0, -1.0, 1.0])
 
 
-@dataclass
-class Result:
-    """What a backend's ``solve`` returns: the plan (None if the solve failed: the MPC then
-    falls back) and the solver's words."""
-
-    plan: LocoPlan | None
-    message: str
-
-
-@cache
-def load_specs() -> Any:
-    """The parsed ``specs/stones.stl`` (with loco.stl), read once."""
-    from stlc.lang import load
-
-    return load(SPEC_FILE)
-
-
-def spec_params(
-    gait: GaitParams,
-    box: RiemannianBox,
-    n_steps: int,
-    stones: Stones | None = None,
-    reach_margin: float = REACH_MARGIN,
-) -> dict[str, Any]:
-    """The parameter values of the locomotion specs for a gait, a region and a horizon."""
-    params: dict[str, Any] = {"N": n_steps, "K": gait.knots, "reach": gait.reach,
-                              "reach_margin": reach_margin, **box.spec_params()}  # fmt: skip
-    if stones is not None:
-        params.update(stones.spec_params())
-    return params
-
-
-def bind_spec(
-    name: str,
-    gait: GaitParams,
-    box: RiemannianBox,
-    n_steps: int,
-    stones: Stones | None = None,
-    reach_margin: float = REACH_MARGIN,
-) -> Formula:
-    """The spec ``name`` of the locomotion specs bound for this gait, region and horizon."""
-    return load_specs().formula(name, **spec_params(gait, box, n_steps, stones, reach_margin))
-
-
-def first_step_bounds(elapsed: float, gait: GaitParams, bounds: tuple[float, float]) -> tuple[
-        float, float]:  # fmt: skip
+def first_step_bounds(
+    elapsed: float, gait: GaitParams, bounds: tuple[float, float]
+) -> tuple[float, float]:
     """Bounds on T^0, the remaining time of the current step, after ``elapsed`` seconds.
 
     The step must last between T_min and T_max in all: T^0 in [T_min - elapsed, T_max -
@@ -147,9 +94,13 @@ def rollout(x: np.ndarray, u: np.ndarray, T: np.ndarray, gait: GaitParams) -> np
 
 
 def shift_plan(
-    prev: LocoPlan, x: np.ndarray, stance: Stance, elapsed: float,
-    bounds0: tuple[float, float], gait: GaitParams,
-) -> LocoPlan | None:  # fmt: skip
+    prev: LocoPlan,
+    x: np.ndarray,
+    stance: Stance,
+    elapsed: float,
+    bounds0: tuple[float, float],
+    gait: GaitParams,
+) -> LocoPlan | None:
     """The previous plan moved to the present: the warm start of a re-solve and the fallback.
 
     The previous plan's footholds are kept. Within the same step, segment 0's swing path is
@@ -190,25 +141,36 @@ def shift_plan(
         sw[j] += fade * (start - sw[j, 0])
         sw[j, K, 2] = 0.0  # the guard
     us = np.diff(sw, axis=1) / (Ts / K)[:, None, None]
-    return dataclasses.replace(prev, x=rollout(x, us, Ts, gait), u=us, T=Ts, stance=legs,
-                               elapsed=elapsed, origin=origin, status="shifted", rho=None,
-                               rho_check=None, solve_time=None, message="")  # fmt: skip
+    return dataclasses.replace(
+        prev,
+        x=rollout(x, us, Ts, gait),
+        u=us,
+        T=Ts,
+        stance=legs,
+        elapsed=elapsed,
+        origin=origin,
+        status="shifted",
+        rho=None,
+        rho_check=None,
+        solve_time=None,
+        message="",
+    )
 
 
 class StlMpc:
     """The STL-MPC planner (see the module docstring); a :class:`~stlc.loco.plan.Planner`.
 
     ``spec`` names a spec of the locomotion specs, or several in priority order (default
-    :data:`DEFAULT_SPECS`, or :data:`STONE_SPECS` when ``stones`` are given): each solve plans
-    for the first, and moves on to the next only when the plan for the current one does not
-    satisfy it (rho_check <= 0), so the plan is for the strongest spec that could be met, or
-    the least-violating plan of the last. ``N`` steps after the current one, ``knots`` per
-    step (default ``gait.knots``), ``w`` the input weight of eq. 4, ``T_bounds`` (T_min,
-    T_max) (default the gait's). ``collision`` is any function g(x) -> vector of distances
-    (CasADi-callable on a 9-vector state of a LEFT-stance step; right-stance knots are
-    mirrored first) constrained to g >= ``eps`` at every knot. ``k`` and ``method`` set the
-    smooth robustness; ``options`` go to the backend (smooth: IPOPT options; mip: see
-    :mod:`stlc.loco.mpc_mip`).
+    :data:`~stlc.loco.specs.DEFAULT_SPECS`, or :data:`~stlc.loco.specs.STONE_SPECS` when
+    ``stones`` are given): each solve plans for the first, and moves on to the next only when
+    the plan for the current one does not satisfy it (rho_check <= 0), so the plan is for the
+    strongest spec that could be met, or the least-violating plan of the last. ``N`` steps
+    after the current one, ``knots`` per step (default ``gait.knots``), ``w`` the input weight
+    of eq. 4, ``T_bounds`` (T_min, T_max) (default the gait's). ``collision`` is any function
+    g(x) -> vector of distances (CasADi-callable on a 9-vector state of a LEFT-stance step;
+    right-stance knots are mirrored first) constrained to g >= ``eps`` at every knot. ``k``
+    and ``method`` set the smooth robustness; ``options`` go to the backend (smooth: IPOPT
+    options; mip: see :mod:`stlc.loco.mpc_mip`).
     """
 
     def __init__(
@@ -231,19 +193,21 @@ class StlMpc:
         name: str | None = None,
     ) -> None:
         if backend not in BACKENDS:
-            raise DataError(f"unknown MPC backend {backend!r}; choose one of "
-                            f"{', '.join(BACKENDS)}")  # fmt: skip
+            choices = ", ".join(BACKENDS)
+            raise DataError(f"unknown MPC backend {backend!r}; choose one of {choices}")
         if int(N) != N or N < 1:
             raise DataError(f"StlMpc: N must be an integer >= 1, got {N}")
         gait = gait or GaitParams()
         if knots is not None and knots != gait.knots:
             gait = dataclasses.replace(gait, knots=int(knots))
         self.gait, self.N, self.w = gait, int(N), float(w)
-        self.T_bounds = (gait.T_min, gait.T_max) if T_bounds is None else tuple(
-            float(b) for b in T_bounds)  # fmt: skip
+        if T_bounds is None:
+            T_bounds = (gait.T_min, gait.T_max)
+        self.T_bounds = tuple(float(b) for b in T_bounds)
         if not 0 < self.T_bounds[0] <= self.T_bounds[1]:
-            raise DataError(f"StlMpc: T_bounds must satisfy 0 < T_min <= T_max, got "
-                            f"{self.T_bounds}")  # fmt: skip
+            raise DataError(
+                f"StlMpc: T_bounds must satisfy 0 < T_min <= T_max, got {self.T_bounds}"
+            )
         self.box = RiemannianBox.of(gait, margins)
         self.stones = stones
         if spec is None:
@@ -251,21 +215,39 @@ class StlMpc:
         self.specs = (spec,) if isinstance(spec, str) else tuple(spec)
         if not self.specs:
             raise DataError("StlMpc: give at least one spec")
-        self.formulas = {name: bind_spec(name, gait, self.box, self.N, stones, reach_margin)
-                         for name in self.specs}  # fmt: skip
+        self.formulas = {
+            name: bind_spec(name, gait, self.box, self.N, stones, reach_margin)
+            for name in self.specs
+        }
         self.collision, self.eps = collision, float(eps)
         self.k, self.method = float(k), method
         self.backend = backend
         self.options = dict(options or {})
         self.name = name or f"{backend}-mpc"
         self._module = importlib.import_module(BACKENDS[backend])
-        self._problems: dict[tuple[str, Stance], Any] = {}
+        self._problems: dict[tuple[str, Stance], MpcBackend] = {}
         self._prev: LocoPlan | None = None
 
     @property
     def formula(self) -> Formula:
         """The first (strongest) of the MPC's bound specs."""
         return self.formulas[self.specs[0]]
+
+    def problem(self, spec: str, stance: Stance) -> MpcProblem:
+        """The backend program for the spec ``spec`` with segment 0 on the ``stance`` leg."""
+        return MpcProblem(
+            formula=self.formulas[spec],
+            legs=self.legs(stance),
+            gait=self.gait,
+            T_bounds=self.T_bounds,
+            w=self.w,
+            collision=self.collision,
+            eps=self.eps,
+            k=self.k,
+            method=self.method,
+            options=self.options,
+            on_stones=self.stones is not None,
+        )
 
     # ------------------------------------------------------------------ Planner
     def reset(self) -> None:
@@ -289,30 +271,42 @@ class StlMpc:
         start = time.perf_counter()
         bounds0 = first_step_bounds(elapsed, self.gait, self.T_bounds)
         prev = self._prev
-        shifted = None if prev is None else shift_plan(prev, x, stance, elapsed, bounds0,
-                                                       self.gait)  # fmt: skip
+        shifted = None
+        if prev is not None:
+            shifted = shift_plan(prev, x, stance, elapsed, bounds0, self.gait)
         if shifted is not None:
             shifted = dataclasses.replace(shifted, origin=origin)
-        starts = [s for s in (shifted, self.alip_guess(x, stance, elapsed, origin, bounds0))
-                  if s is not None]  # fmt: skip
+        alip = self.alip_guess(x, stance, elapsed, origin, bounds0)
+        starts = [s for s in (shifted, alip) if s is not None]
         chosen: LocoPlan | None = None
         messages = []
         for name in self.specs:
             formula = self.formulas[name]
             guess = max(starts, key=lambda s: self.check(s, formula))
-            problem = self._problems.get((name, stance))
-            if problem is None:
-                problem = self._problems[(name, stance)] = self._module.Backend(
-                    self, stance, formula)  # fmt: skip
-            continuing = (guess is shifted and prev is not None and prev.ok
-                          and prev.spec == name and prev.stance[0] is stance
-                          and elapsed > prev.elapsed)  # fmt: skip
-            result = problem.solve(x, elapsed, origin, guess, bounds0, continuing)
+            backend = self._problems.get((name, stance))
+            if backend is None:
+                backend = self._module.Backend(self.problem(name, stance))
+                self._problems[(name, stance)] = backend
+            continuing = (
+                guess is shifted
+                and prev is not None
+                and prev.ok
+                and prev.spec == name
+                and prev.stance[0] is stance
+                and elapsed > prev.elapsed
+            )
+            result = backend.solve(x, elapsed, origin, guess, bounds0, continuing)
             messages.append(f"{name}: {result.message}")
             if result.plan is None:
                 continue
-            plan = dataclasses.replace(result.plan, planner=self.name, elapsed=elapsed,
-                                       origin=origin, stance=guess.stance, spec=name)  # fmt: skip
+            plan = dataclasses.replace(
+                result.plan,
+                planner=self.name,
+                elapsed=elapsed,
+                origin=origin,
+                stance=guess.stance,
+                spec=name,
+            )
             plan = dataclasses.replace(plan, rho_check=self.check(plan, formula))
             chosen = plan
             if plan.rho_check > 0:
@@ -320,13 +314,15 @@ class StlMpc:
             starts.append(plan)
         message = "; ".join(messages)
         if chosen is None:  # every solve failed
+            last = self.specs[-1]
             base = shifted or starts[-1]
-            chosen = dataclasses.replace(base, status="fallback", planner=self.name,
-                                         spec=self.specs[-1], rho=None)  # fmt: skip
-            chosen = dataclasses.replace(chosen, rho_check=self.check(chosen,
-                                         self.formulas[self.specs[-1]]))  # fmt: skip
-        chosen = dataclasses.replace(chosen, message=message,
-                                     solve_time=time.perf_counter() - start)  # fmt: skip
+            chosen = dataclasses.replace(
+                base, status="fallback", planner=self.name, spec=last, rho=None
+            )
+            chosen = dataclasses.replace(chosen, rho_check=self.check(chosen, self.formulas[last]))
+        chosen = dataclasses.replace(
+            chosen, message=message, solve_time=time.perf_counter() - start
+        )
         self._prev = chosen
         return chosen
 
@@ -345,21 +341,38 @@ class StlMpc:
             out.append(out[-1].other)
         return tuple(out)
 
-    def alip_guess(self, x: np.ndarray, stance: Stance, elapsed: float, origin: np.ndarray,
-                   bounds0: tuple[float, float]) -> LocoPlan:  # fmt: skip
+    def alip_guess(
+        self,
+        x: np.ndarray,
+        stance: Stance,
+        elapsed: float,
+        origin: np.ndarray,
+        bounds0: tuple[float, float],
+    ) -> LocoPlan:
         """The ALIP baseline's plan from this state (its remaining time clipped into the
         bounds of T^0): the initial guess when there is no previous plan."""
         g = self.gait
         t_rem = float(np.clip(g.T_nom - elapsed, *bounds0))
         T_nom = float(np.clip(g.T_nom, *self.T_bounds))
-        alip_gait = dataclasses.replace(g, T_nom=elapsed + t_rem, T_min=min(g.T_min, T_nom),
-                                        T_max=max(g.T_max, elapsed + t_rem))  # fmt: skip
-        first = AlipPlanner(alip_gait, n_steps=0).solve(x, stance, elapsed)
-        rest = AlipPlanner(dataclasses.replace(g, T_nom=T_nom), n_steps=self.N - 1).solve(
-            reset(first.x[0, -1]), stance.other, 0.0)
+        alip_gait = dataclasses.replace(
+            g,
+            T_nom=elapsed + t_rem,
+            T_min=min(g.T_min, T_nom),
+            T_max=max(g.T_max, elapsed + t_rem),
+        )
+        first = RomAlipPlanner(alip_gait, n_steps=0).solve(x, stance, elapsed)
+        rest = RomAlipPlanner(dataclasses.replace(g, T_nom=T_nom), n_steps=self.N - 1).solve(
+            reset(first.x[0, -1]), stance.other, 0.0
+        )
         # the exact flow's states (a Taylor rollout of the ALIP footholds would drift away from
         # the gait within a few steps: the LIPM is unstable); eq. 5 holds to about a millimetre
-        return LocoPlan(x=np.concatenate([first.x, rest.x]), u=np.concatenate([first.u, rest.u]),
-                        T=np.concatenate([first.T, rest.T]), stance=self.legs(stance),
-                        elapsed=elapsed, planner=self.name, status="alip",
-                        origin=origin)  # fmt: skip
+        return LocoPlan(
+            x=np.concatenate([first.x, rest.x]),
+            u=np.concatenate([first.u, rest.u]),
+            T=np.concatenate([first.T, rest.T]),
+            stance=self.legs(stance),
+            elapsed=elapsed,
+            planner=self.name,
+            status="alip",
+            origin=origin,
+        )

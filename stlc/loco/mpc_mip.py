@@ -26,26 +26,18 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Callable
 from typing import Any
 
 import cvxpy as cp
 import numpy as np
 
 from stlc.backends.mip import compile_mip
-from stlc.backends.mip_solvers import run
 from stlc.errors import DataError
-from stlc.loco.mpc import Result
+from stlc.loco.mpc_problem import MpcProblem, Result
 from stlc.loco.plan import LocoPlan
-from stlc.loco.rom import (
-    N_INPUT,
-    N_STATE,
-    Y_NAMES,
-    Stance,
-    discrete_matrices,
-    mirror,
-    reset,
-    swing_profile,
-)
+from stlc.loco.rom import N_INPUT, N_STATE, Y_NAMES, discrete_matrices, mirror, reset
+from stlc.synth.mip_solvers import run
 
 #: Offsets (s) of the T^0 candidates around the warm start's T^0; () solves one MILP.
 #: Measured (docs/locomotion-mpc.md): the nominal timing alone for push recovery; on stepping
@@ -67,35 +59,39 @@ _OPTIONS = ("T0_offsets", "encoding", "time_limit", "solver", "solver_options", 
 
 
 class Backend:
-    """The MILP for one stance leg of segment 0 (see the module docstring)."""
+    """The MILPs for one spec and one stance leg of segment 0 (see the module docstring)."""
 
-    def __init__(self, mpc: Any, stance: Stance, formula: Any) -> None:
-        unknown = sorted(set(mpc.options) - set(_OPTIONS))
+    def __init__(self, problem: MpcProblem) -> None:
+        options = problem.options
+        unknown = sorted(set(options) - set(_OPTIONS))
         if unknown:
-            raise DataError(f"unknown option(s) {', '.join(unknown)} for the MIP MPC; valid: "
-                            f"{', '.join(_OPTIONS)}")  # fmt: skip
-        self.mpc, self.formula = mpc, formula
-        self.gait = mpc.gait
-        self.K, self.S = mpc.gait.knots, mpc.N + 1
-        self.legs = mpc.legs(stance)
-        default = T0_OFFSETS if mpc.stones is None else STONE_T0_OFFSETS
-        self.offsets = tuple(mpc.options.get("T0_offsets", default))
-        self.encoding = mpc.options.get("encoding", "standard")
-        self.time_limit = mpc.options.get("time_limit")
-        self.solver = mpc.options.get("solver", "HIGHS")
-        self.solver_options = dict(mpc.options.get("solver_options", {}))
-        self.trust = mpc.options.get("trust", TRUST)
-        self.T_full = float(np.clip(mpc.gait.T_nom, *mpc.T_bounds))
-        K, S = self.K, self.S
-        # rows of LocoPlan.y(): knot k of segment j is state row j (K + 1) + k
-        self.rows = np.append(np.arange(S * K) + np.repeat(np.arange(S), K), S * (K + 1) - 1)
-        self.seg = np.append(np.repeat(np.arange(S), K), S - 1)
-        self.side = np.array([self.legs[j].sign for j in self.seg], dtype=float)
+            raise DataError(
+                f"unknown option(s) {', '.join(unknown)} for the MIP MPC; valid: "
+                f"{', '.join(_OPTIONS)}"
+            )
+        self.problem = problem
+        self.gait, self.knots, self.legs = problem.gait, problem.knots, problem.legs
+        self.K, self.S = self.knots.K, self.knots.S
+        default = STONE_T0_OFFSETS if problem.on_stones else T0_OFFSETS
+        self.offsets = tuple(options.get("T0_offsets", default))
+        self.encoding = options.get("encoding", "standard")
+        self.time_limit = options.get("time_limit")
+        self.solver = options.get("solver", "HIGHS")
+        self.solver_options = dict(options.get("solver_options", {}))
+        self.trust = options.get("trust", TRUST)
+        self.T_full = float(np.clip(problem.gait.T_nom, *problem.T_bounds))
         self.R = reset(np.eye(N_STATE)).T  # reset(x) = R x
         self.build_time = 0.0
 
-    def solve(self, x: np.ndarray, elapsed: float, origin: np.ndarray, guess: LocoPlan,
-              bounds0: tuple[float, float], continuing: bool) -> Result:  # fmt: skip
+    def solve(
+        self,
+        x: np.ndarray,
+        elapsed: float,
+        origin: np.ndarray,
+        guess: LocoPlan,
+        bounds0: tuple[float, float],
+        continuing: bool,
+    ) -> Result:
         """Solve one MILP per T^0 candidate; keep the best by exact objective."""
         base = float(np.clip(guess.T[0], *bounds0))
         candidates = sorted({base, *(float(np.clip(base + d, *bounds0)) for d in self.offsets)})
@@ -105,8 +101,8 @@ class Backend:
         for T0 in candidates:
             for trust in dict.fromkeys((self.trust, None)):  # without it if it is infeasible
                 plan, message = self._milp(x, elapsed, origin, at, guess, T0, trust)
-                messages.append(f"T0 = {T0:.3f}{'' if trust else ' (no trust region)'}: "
-                                f"{message}")  # fmt: skip
+                note = "" if trust else " (no trust region)"
+                messages.append(f"T0 = {T0:.3f}{note}: {message}")
                 if plan is not None:
                     break
             if plan is None:
@@ -126,15 +122,21 @@ class Backend:
 
     def _score(self, plan: LocoPlan) -> float:
         """The exact objective: rho_check - w sum |u|."""
-        return self.mpc.check(plan, self.formula) - self.mpc.w * float(np.abs(plan.u).sum())
+        return self.problem.check(plan) - self.problem.w * float(np.abs(plan.u).sum())
 
-    def _milp(self, x: np.ndarray, elapsed: float, origin: np.ndarray, at: dict,
-              guess: LocoPlan, T0: float, trust: tuple[float, float] | None,
-              ) -> tuple[LocoPlan | None, str]:  # fmt: skip
-        g, K, S = self.gait, self.K, self.S
+    def _milp(
+        self,
+        x: np.ndarray,
+        elapsed: float,
+        origin: np.ndarray,
+        at: dict,
+        guess: LocoPlan,
+        T0: float,
+        trust: tuple[float, float] | None,
+    ) -> tuple[LocoPlan | None, str]:
+        g, knots, K, S = self.gait, self.knots, self.K, self.S
         T = np.array([T0] + [self.T_full] * (S - 1))
-        n_knots = S * (K + 1)
-        ref = guess.x.reshape(n_knots, N_STATE)
+        ref = guess.x.reshape(knots.n_knots, N_STATE)
         span = np.maximum(STATE_BOUNDS, np.abs(ref) + STATE_BOUNDS / 2)  # holds the warm start
         lo, hi = -span, span.copy()
         lo[0], hi[0] = x, x
@@ -143,46 +145,37 @@ class Backend:
             box[[0, 1]], box[[3, 4]] = trust
             lo, hi = np.maximum(lo, ref - box), np.minimum(hi, ref + box)
             lo[0], hi[0] = x, x
-        X = cp.Variable((n_knots, N_STATE), bounds=[lo, hi], name="x")
+        X = cp.Variable((knots.n_knots, N_STATE), bounds=[lo, hi], name="x")
         U = cp.Variable((S * K, N_INPUT), bounds=[-INPUT_BOUND, INPUT_BOUND], name="u")
         cons = [X[0] == x]
+        pinned = np.array(knots.pinned)
         for j in range(S):
             A, B = discrete_matrices(float(T[j]), g)
-            a = j * (K + 1)
-            cons.append(X[a + 1:a + K + 1] == X[a:a + K] @ A.T + U[j * K:(j + 1) * K] @ B.T)
+            a, u = knots.index(j, 0), knots.input_index(j, 0)
+            cons.append(X[a + 1 : a + K + 1] == X[a : a + K] @ A.T + U[u : u + K] @ B.T)
             if j > 0:
-                cons.append(X[a] == self.R @ X[a - 1])
-            k = np.arange(1, K + 1)
-            phase = (elapsed + k * T0 / K) / (elapsed + T0) if j == 0 else k / K
-            cons.append(X[a + 1:a + K + 1, 8] == g.swing_height * swing_profile(phase))
-        if self.mpc.collision is not None:
+                cons.append(X[a] == self.R @ X[knots.index(j - 1, K)])
+            rows = knots.index(j, pinned)
+            cons.append(X[rows, 8] == knots.swing_height(j, pinned, elapsed, T0, g))
+        if self.problem.collision is not None:
             cons += self._collision(X, guess)
-        Y = X[self.rows]
-        Uy = cp.vstack([U, np.zeros((1, N_INPUT))])
-        signals: dict[str, Any] = {name: Y[:, i] for i, name in enumerate(Y_NAMES[:N_STATE])}
-        signals.update({name: Uy[:, i] for i, name in enumerate(Y_NAMES[N_STATE:])})
-        signals["side"] = self.side
-        feet = np.zeros((S, n_knots))  # stance foot of segment j = origin + sum of touchdowns
-        for j in range(1, S):
-            feet[j] = feet[j - 1]
-            feet[j, j * (K + 1) - 1] = 1.0
-        F = feet[self.seg]
-        signals["foot_x"] = origin[0] + F @ X[:, 6]
-        signals["foot_y"] = origin[1] + F @ X[:, 7]
-        bounds = {name: (lo[self.rows, i], hi[self.rows, i])
-                  for i, name in enumerate(Y_NAMES[:N_STATE])}  # fmt: skip
+        signals = knots.signals(X, U, self.legs, origin)
+        rows, steps = knots.rows, knots.segment  # touchdowns before each row: its segment
+        bounds = {name: (lo[rows, i], hi[rows, i]) for i, name in enumerate(Y_NAMES[:N_STATE])}
         bounds.update({name: (-INPUT_BOUND, INPUT_BOUND) for name in Y_NAMES[N_STATE:]})
-        steps = F.sum(axis=1)  # touchdowns before each row, each within the swing bounds
-        bounds["foot_x"] = (origin[0] - steps * STATE_BOUNDS[6],
-                            origin[0] + steps * STATE_BOUNDS[6])
-        bounds["foot_y"] = (origin[1] - steps * STATE_BOUNDS[7],
-                            origin[1] + steps * STATE_BOUNDS[7])
-        used = {s: signals[s] for s in self.formula.signals if s in signals}
+        for c, name in enumerate(("foot_x", "foot_y")):  # each touchdown within the swing bounds
+            reach = steps * STATE_BOUNDS[6 + c]
+            bounds[name] = (origin[c] - reach, origin[c] + reach)
+        used = {s: signals[s] for s in self.problem.formula.signals if s in signals}
         start = time.perf_counter()
-        enc = compile_mip(self.formula, used, encoding=self.encoding,
-                          bounds={s: b for s, b in bounds.items() if s in used},
-                          linearize_at={s: at[s] for s in used})  # fmt: skip
-        objective = cp.Maximize(enc.rho - self.mpc.w * cp.sum(cp.abs(U)))
+        enc = compile_mip(
+            self.problem.formula,
+            used,
+            encoding=self.encoding,
+            bounds={s: b for s, b in bounds.items() if s in used},
+            linearize_at={s: at[s] for s in used},
+        )
+        objective = cp.Maximize(enc.rho - self.problem.w * cp.sum(cp.abs(U)))
         problem = cp.Problem(objective, cons + enc.constraints)
         out = run(problem, self.solver, self.time_limit, solver_options=self.solver_options)
         self.build_time = time.perf_counter() - start
@@ -191,39 +184,48 @@ class Backend:
             return None, message
         xs = np.asarray(X.value).reshape(S, K + 1, N_STATE)
         us = np.asarray(U.value).reshape(S, K, N_INPUT)
-        return LocoPlan(x=xs, u=us, T=T, stance=self.legs, status=out.status, message=message,
-                        rho=float(enc.rho.value), origin=origin), message  # fmt: skip
+        plan = LocoPlan(
+            x=xs,
+            u=us,
+            T=T,
+            stance=self.legs,
+            status=out.status,
+            message=message,
+            rho=float(enc.rho.value),
+            origin=origin,
+        )
+        return plan, message
 
     def _collision_free(self, plan: LocoPlan) -> bool:
         """Whether a plan satisfies the collision constraint (7) (trivially without one)."""
-        if self.mpc.collision is None:
+        collision = self.problem.collision
+        if collision is None:
             return True
-        return bool(np.all(collision_values(self.mpc.collision, plan) >= self.mpc.eps - 1e-6))
+        return bool(np.all(collision_values(collision, plan) >= self.problem.eps - 1e-6))
 
     def _collision(self, X: cp.Variable, guess: LocoPlan) -> list[cp.Constraint]:
         """g(x) >= eps linearised at the warm start's knot states (right stance mirrored)."""
         import casadi as ca
 
         xs = ca.SX.sym("x", N_STATE)
-        gx = ca.vec(self.mpc.collision(xs))
+        gx = ca.vec(self.problem.collision(xs))
         f = ca.Function("g", [xs], [gx, ca.jacobian(gx, xs)])
         out = []
         flip = mirror(np.eye(N_STATE))
-        for j in range(self.S):
-            for k in range(1 if j == 0 else 0, self.K + 1):  # not the measured state
-                xb = guess.x[j, k]
-                M = np.eye(N_STATE) if self.legs[j] is Stance.LEFT else flip
-                val, jac = (np.asarray(v, dtype=float) for v in f(M @ xb))
-                jac = jac @ M
-                out.append(val.reshape(-1) + jac @ (X[j * (self.K + 1) + k] - xb) >= self.mpc.eps)
+        for j, k, mirrored in self.knots.collision_knots(self.legs):
+            xb = guess.x[j, k]
+            M = flip if mirrored else np.eye(N_STATE)
+            val, jac = (np.asarray(v, dtype=float) for v in f(M @ xb))
+            jac = jac @ M
+            step = X[self.knots.index(j, k)] - xb
+            out.append(val.reshape(-1) + jac @ step >= self.problem.eps)
         return out
 
 
-def collision_values(collision: Any, plan: LocoPlan) -> np.ndarray:
+def collision_values(collision: Callable[[Any], Any], plan: LocoPlan) -> np.ndarray:
     """g at every constrained knot of a plan (right-stance knots mirrored), numerically."""
     out = []
-    for j, stance in enumerate(plan.stance):
-        for k in range(1 if j == 0 else 0, plan.knots + 1):
-            state = plan.x[j, k] if stance is Stance.LEFT else mirror(plan.x[j, k])
-            out.append(np.asarray(collision(state), dtype=float).reshape(-1))
+    for j, k, mirrored in plan.grid.collision_knots(plan.stance):
+        state = mirror(plan.x[j, k]) if mirrored else plan.x[j, k]
+        out.append(np.asarray(collision(state), dtype=float).reshape(-1))
     return np.concatenate(out)

@@ -9,11 +9,13 @@ robustness of the MPC's bound formula on the knot signal, its windows over the w
 lifted (``stlc.backends.smooth.compile_smooth_lifted``: one more variable and one sparse
 equality each, so that the Hessian is not dense over all knots).
 
-The NLP is built once per stance leg of segment 0 (the stance pattern fixes the ``side``
-signal and which knots the collision function sees mirrored); the measured state, the elapsed
-time of the step and the stance foot's world position are its parameters. Each solve starts
-from the shifted previous plan and, when the previous solve used the same NLP, from its
-multipliers.
+The knot signals, the swing-height pin and the collision knots are those of
+:mod:`stlc.loco.transcription` on CasADi symbols. The NLP is built once per spec and stance leg
+of segment 0 (the stance pattern fixes the ``side`` signal and which knots the collision
+function sees mirrored); the measured state, the elapsed time of the step and the stance foot's
+world position are its parameters. Each solve starts from the shifted previous plan and, when
+the previous solve used the same NLP, from its multipliers. IPOPT is built and read by
+:mod:`stlc.synth.ipopt`.
 """
 
 from __future__ import annotations
@@ -27,18 +29,10 @@ import numpy as np
 
 from stlc.backends.smooth import compile_smooth_lifted
 from stlc.errors import DataError
-from stlc.loco.mpc import Result
+from stlc.loco.mpc_problem import MpcProblem, Result
 from stlc.loco.plan import LocoPlan
-from stlc.loco.rom import (
-    N_INPUT,
-    N_STATE,
-    Y_NAMES,
-    Stance,
-    mirror,
-    reset,
-    swing_profile,
-    taylor_step,
-)
+from stlc.loco.rom import N_INPUT, N_STATE, mirror, reset, taylor_step
+from stlc.synth import ipopt
 
 #: IPOPT options tuned for the re-solves (docs/locomotion-mpc.md gives the measurements).
 IPOPT_OPTIONS: dict[str, Any] = {
@@ -59,38 +53,39 @@ IPOPT_OPTIONS: dict[str, Any] = {
     "mumps_scaling": 0,
 }
 
-#: IPOPT statuses whose point is kept; after any other (an iteration limit, a stalled
-#: search) the last iterate is kept as "feasible" if it satisfies the constraints to
-#: FEASIBILITY_TOL, else the MPC falls back to the shifted previous plan.
-_KEEP = {"Solve_Succeeded": "optimal", "Solved_To_Acceptable_Level": "feasible"}
+#: A solve that IPOPT reports converged (optimal, or feasible at its acceptable level) is kept;
+#: after any other status (an iteration limit, a stalled search) the last iterate is kept as
+#: "feasible" if it satisfies the constraints to FEASIBILITY_TOL, else the MPC falls back to
+#: the shifted previous plan.
 FEASIBILITY_TOL = 1e-6
 
 #: Sharpness of the soft problem solved first when a solve fails (k-continuation, as the
-#: smooth backend's default guess does: at small k the smooth operators average over their
+#: smooth planner's default guess does: at small k the smooth operators average over their
 #: operands and show IPOPT a basin that a sharp k hides).
 CONTINUATION_K = 1.0
 
 
 class Backend:
-    """The NLP for one stance leg of segment 0 (see the module docstring)."""
+    """The NLP for one spec and one stance leg of segment 0 (see the module docstring)."""
 
-    def __init__(self, mpc: Any, stance: Stance, formula: Any) -> None:
+    def __init__(self, problem: MpcProblem) -> None:
         start = time.perf_counter()
-        g, K, S = mpc.gait, mpc.gait.knots, mpc.N + 1
-        self.K, self.S = K, S
-        self.T_bounds = mpc.T_bounds
-        self.legs = mpc.legs(stance)
-        X = ca.SX.sym("x", N_STATE, S * (K + 1))
+        g, knots, formula = problem.gait, problem.knots, problem.formula
+        K, S = knots.K, knots.S
+        self.K, self.S, self.n_knots = K, S, knots.n_knots
+        self.T_bounds = problem.T_bounds
+        self.legs = problem.legs
+        X = ca.SX.sym("x", N_STATE, knots.n_knots)
         U = ca.SX.sym("u", N_INPUT, S * K)
         T = ca.SX.sym("T", S)
         x0, elapsed, origin = ca.SX.sym("x0", N_STATE), ca.SX.sym("elapsed"), ca.SX.sym("o", 2)
         sharp = ca.SX.sym("k")
 
         def xk(j: int, k: int) -> ca.SX:
-            return X[:, j * (K + 1) + k]
+            return X[:, knots.index(j, k)]
 
         def uk(j: int, k: int) -> ca.SX:
-            return U[:, j * K + k]
+            return U[:, knots.input_index(j, k)]
 
         eq = [xk(0, 0) - x0]
         for j in range(S):
@@ -98,30 +93,17 @@ class Backend:
                 eq.append(xk(j, 0) - reset(xk(j - 1, K)))
             for k in range(K):
                 eq.append(xk(j, k + 1) - taylor_step(xk(j, k), uk(j, k), T[j], g))
-            for k in range(1, K + 1):
-                phase = (elapsed + k * T[0] / K) / (elapsed + T[0]) if j == 0 else k / K
-                eq.append(xk(j, k)[8] - g.swing_height * swing_profile(phase))
+            for k in knots.pinned:
+                eq.append(xk(j, k)[8] - knots.swing_height(j, k, elapsed, T[0], g))
         ineq = []
-        if mpc.collision is not None:
-            for j in range(S):
-                for k in range(1 if j == 0 else 0, K + 1):  # not the measured state
-                    state = xk(j, k) if self.legs[j] is Stance.LEFT else mirror(xk(j, k))
-                    ineq.append(ca.vec(mpc.collision(state)) - mpc.eps)
-        # the knot signal of LocoPlan.y(): rows j K + k (k < K), then the final state
-        cols = [xk(j, k) for j in range(S) for k in range(K)] + [xk(S - 1, K)]
-        ins = [uk(j, k) for j in range(S) for k in range(K)] + [ca.SX.zeros(N_INPUT)]
-        Y = ca.horzcat(*[ca.vertcat(c, i) for c, i in zip(cols, ins, strict=True)]).T
-        signals = {name: Y[:, i] for i, name in enumerate(Y_NAMES)}
-        seg = np.append(np.repeat(np.arange(S), K), S - 1)
-        signals["side"] = np.array([self.legs[j].sign for j in seg], dtype=float)
-        feet = [origin]
-        for j in range(S - 1):
-            feet.append(feet[-1] + xk(j, K)[6:8])
-        signals["foot_x"] = ca.vertcat(*[feet[j][0] for j in seg])
-        signals["foot_y"] = ca.vertcat(*[feet[j][1] for j in seg])
+        if problem.collision is not None:
+            for j, k, mirrored in knots.collision_knots(self.legs):
+                state = mirror(xk(j, k)) if mirrored else xk(j, k)
+                ineq.append(ca.vec(problem.collision(state)) - problem.eps)
+        signals = knots.signals(X.T, U.T, self.legs, origin)
         used = {s: signals[s] for s in formula.signals if s in signals}
         t = time.perf_counter()
-        lifted = compile_smooth_lifted(formula, used, method=mpc.method, k=sharp)
+        lifted = compile_smooth_lifted(formula, used, method=problem.method, k=sharp)
         if lifted.rho.is_constant():
             raise DataError(f"spec '{formula.name}' has a constant robustness")
         rho = ca.cse(lifted.rho)
@@ -136,23 +118,22 @@ class Backend:
         self.lbg = np.concatenate([np.zeros(n_eq), np.zeros(G.numel() - n_eq)])
         self.ubg = np.concatenate([np.zeros(n_eq), np.full(G.numel() - n_eq, np.inf)])
         self.n_w = w.numel()
-        objective = mpc.w * ca.sumsqr(U) - rho
-        ipopt = {**IPOPT_OPTIONS, **mpc.options}
+        objective = problem.w * ca.sumsqr(U) - rho
         # CasADi's IPOPT plugin loads its own OpenBLAS with the first solver, which reads this
         # then. Measured: a second BLAS thread only spins on these small KKT systems (the same
         # wall time at twice the CPU time), so one is the default; set it to override.
         os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-        self.solver = ca.nlpsol("stl_mpc", "ipopt", {"x": w, "p": p, "f": objective, "g": G}, {
-            # IPOPT cuts back a step whose trial point fails to evaluate (a NaN): not an error
-            "print_time": False, "error_on_fail": False, "show_eval_warnings": False,
-            **{f"ipopt.{key}": value for key, value in ipopt.items()},
-        })  # fmt: skip
+        nlp = {"x": w, "p": p, "f": objective, "g": G}
+        self.solver = ipopt.nlpsol("stl_mpc", nlp, {**IPOPT_OPTIONS, **problem.options})
         self.rho_fn = ca.Function("rho", [w, p], [rho])
         # the lifted variables' values at a point of the base variables (a consistent start)
         self.lift_fn = ca.Function("lift", [base, p], [lifted.values])
-        self.sizes = {"variables": int(w.numel()), "constraints": int(G.numel()),
-                      "rho_nodes": int(ca.n_nodes(rho))}  # fmt: skip
-        self.k = mpc.k
+        self.sizes = {
+            "variables": int(w.numel()),
+            "constraints": int(G.numel()),
+            "rho_nodes": int(ca.n_nodes(rho)),
+        }
+        self.k = problem.k
         self._lam: tuple[np.ndarray, np.ndarray] | None = None
         self.build_time = time.perf_counter() - start
 
@@ -165,57 +146,59 @@ class Backend:
 
     def _unpack(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         K, S = self.K, self.S
-        nx, nu = S * (K + 1) * N_STATE, S * K * N_INPUT
-        return (w[:nx].reshape(S, K + 1, N_STATE), w[nx:nx + nu].reshape(S, K, N_INPUT),
-                w[nx + nu:self.n_base])  # fmt: skip
+        nx, nu = self.n_knots * N_STATE, S * K * N_INPUT
+        xs = w[:nx].reshape(S, K + 1, N_STATE)
+        us = w[nx : nx + nu].reshape(S, K, N_INPUT)
+        return xs, us, w[nx + nu : self.n_base]
 
-    def solve(self, x: np.ndarray, elapsed: float, origin: np.ndarray, guess: LocoPlan,
-              bounds0: tuple[float, float], continuing: bool) -> Result:  # fmt: skip
+    def solve(
+        self,
+        x: np.ndarray,
+        elapsed: float,
+        origin: np.ndarray,
+        guess: LocoPlan,
+        bounds0: tuple[float, float],
+        continuing: bool,
+    ) -> Result:
         """Solve from the measured state; ``guess`` is the shifted previous plan (or ALIP's);
         ``continuing``: the previous solve was this NLP's, earlier in the same step (its
         multipliers then warm-start this one)."""
-        S = self.S
+        S, n_base = self.S, self.n_base
         lbx = np.full(self.n_w, -np.inf)
         ubx = np.full(self.n_w, np.inf)
-        T = slice(self.n_base - S, self.n_base)
+        T = slice(n_base - S, n_base)
         lbx[T] = [bounds0[0]] + [self.T_bounds[0]] * (S - 1)
         ubx[T] = [bounds0[1]] + [self.T_bounds[1]] * (S - 1)
         p = np.concatenate([x, [elapsed], origin[:2], [self.k]])
-        args = {"x0": self._start(np.clip(self._pack(guess), lbx[:self.n_base],
-                                          ubx[:self.n_base]), p),
-                "p": p, "lbx": lbx, "ubx": ubx, "lbg": self.lbg, "ubg": self.ubg}  # fmt: skip
+        start = self._start(np.clip(self._pack(guess), lbx[:n_base], ubx[:n_base]), p)
+        args = {"x0": start, "p": p, "lbx": lbx, "ubx": ubx, "lbg": self.lbg, "ubg": self.ubg}
         if continuing and self._lam is not None:
             args["lam_x0"], args["lam_g0"] = self._lam
         sol, kept, message = self._run(args)
         if kept is None:  # k-continuation: the soft k = 1 problem first, then k again from it
             soft_p = np.append(p[:-1], CONTINUATION_K)
-            soft = self._run({**args, "p": soft_p,
-                              "x0": self._start(args["x0"][:self.n_base], soft_p)})[0]
-            sol, kept, retry = self._run({**args, "x0": self._start(sol_x(soft)[:self.n_base], p)})
+            soft = self._run({**args, "p": soft_p, "x0": self._start(start[:n_base], soft_p)})[0]
+            retry_start = self._start(ipopt.primal(soft)[:n_base], p)
+            sol, kept, retry = self._run({**args, "x0": retry_start})
             message += f"; after k = {CONTINUATION_K:g} first: {retry}"
-        w = sol_x(sol)
+        w = ipopt.primal(sol)
         if kept is None or not np.all(np.isfinite(w)):
             self._lam = None
             return Result(None, message)
         self._lam = (np.asarray(sol["lam_x"]).reshape(-1), np.asarray(sol["lam_g"]).reshape(-1))
         xs, us, Ts = self._unpack(w)
         rho = float(self.rho_fn(w, p))
-        plan = LocoPlan(x=xs, u=us, T=Ts, stance=self.legs, status=kept, message=message,
-                        rho=rho)  # fmt: skip
+        plan = LocoPlan(
+            x=xs, u=us, T=Ts, stance=self.legs, status=kept, message=message, rho=rho
+        )
         return Result(plan, message)
 
     def _run(self, args: dict[str, Any]) -> tuple[Any, str | None, str]:
         """One IPOPT call: (solution, kept status or None, message)."""
         sol = self.solver(**args)
-        stats = self.solver.stats()
-        status = str(stats.get("return_status", "unknown"))
-        message = f"IPOPT: {status} after {int(stats.get('iter_count', 0))} iterations"
         g = np.asarray(sol["g"], dtype=float).reshape(-1)
-        violation = max(np.max(self.lbg - g, initial=0.0), np.max(g - self.ubg, initial=0.0))
-        kept = _KEEP.get(status) or ("feasible" if violation <= FEASIBILITY_TOL else None)
-        return sol, kept, message
-
-
-def sol_x(sol: Any) -> np.ndarray:
-    """The primal solution of an IPOPT call as a flat array."""
-    return np.asarray(sol["x"], dtype=float).reshape(-1)
+        out = ipopt.outcome(self.solver, [(self.lbg, g, self.ubg)])
+        status = out.plan_status(FEASIBILITY_TOL)
+        if status not in ("optimal", "feasible"):
+            status = "feasible" if out.feasible(FEASIBILITY_TOL) else None
+        return sol, status, out.message

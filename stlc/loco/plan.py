@@ -21,6 +21,7 @@ import numpy as np
 
 from stlc.errors import DataError
 from stlc.loco.rom import N_INPUT, N_STATE, Y_NAMES, Stance
+from stlc.loco.transcription import Knots
 
 
 @dataclass(frozen=True)
@@ -103,33 +104,29 @@ class LocoPlan:
         steps = self.x[:-1, -1, 6:9]
         return np.vstack([np.zeros(3), np.cumsum(steps, axis=0)])
 
+    @property
+    def grid(self) -> Knots:
+        """The knot grid of the plan (the layout of :meth:`y`)."""
+        return Knots(self.n_segments, self.knots)
+
     def times(self) -> np.ndarray:
         """(S*K + 1,) time of each row of :meth:`y` from the moment of planning (s)."""
         starts = np.concatenate([[0.0], np.cumsum(self.T)])
-        k = np.arange(self.knots)
-        t = (starts[:-1, None] + k[None, :] * self.dt[:, None]).ravel()
-        return np.append(t, starts[-1])
+        t = starts[:-1, None] + np.arange(self.knots + 1)[None, :] * self.dt[:, None]
+        t[:, -1] = starts[1:]  # the touchdowns
+        return t.reshape(-1)[self.grid.rows]
 
     def y(self) -> np.ndarray:
         """(S*K + 1, 12) output signal y = [x; u] on the knot grid (columns: Y_NAMES)."""
-        S, K = self.n_segments, self.knots
-        xs = np.vstack([self.x[:, :K, :].reshape(S * K, N_STATE), self.x[-1, K]])
-        us = np.vstack([self.u.reshape(S * K, N_INPUT), np.zeros(N_INPUT)])
-        return np.hstack([xs, us])
+        signals = self.signals()
+        return np.stack([signals[name] for name in Y_NAMES], axis=1)
 
     def signals(self) -> dict[str, np.ndarray]:
-        """The signals of ``specs/loco.stl`` and ``specs/stones.stl`` on the rows of :meth:`y`:
-        its 12 columns (Y_NAMES), ``side`` (the stance sign of each row's segment) and
-        ``foot_x``, ``foot_y`` (the world position of each row's stance foot, from
-        :attr:`origin` and :attr:`footholds`)."""
-        y = self.y()
-        out = {name: y[:, i] for i, name in enumerate(Y_NAMES)}
-        rows = self._rows(np.arange(self.n_segments, dtype=float))
-        seg = rows.astype(int)
-        out["side"] = np.array([self.stance[j].sign for j in seg], dtype=float)
-        world = self.origin + self.footholds
-        out["foot_x"], out["foot_y"] = world[seg, 0], world[seg, 1]
-        return out
+        """The signals of ``specs/loco.stl`` and ``specs/stones.stl`` on the rows of :meth:`y`
+        (:meth:`stlc.loco.transcription.Knots.signals`): its 12 columns (Y_NAMES), ``side``
+        and ``foot_x``, ``foot_y`` (from :attr:`origin` and the planned touchdowns)."""
+        x, u = self.x.reshape(-1, N_STATE), self.u.reshape(-1, N_INPUT)
+        return self.grid.signals(x, u, self.stance, self.origin)
 
     def com_path(self) -> np.ndarray:
         """(S*K + 1, 3) CoM positions in segment 0's stance frame (for plots)."""
@@ -140,14 +137,8 @@ class LocoPlan:
         return self._in_frame0(self.x[..., 6:9])
 
     def _in_frame0(self, p: np.ndarray) -> np.ndarray:
-        S, K = self.n_segments, self.knots
         shifted = p + self.footholds[:, None, :]
-        return np.vstack([shifted[:, :K, :].reshape(S * K, 3), shifted[-1, K]])
-
-    def _rows(self, per_segment: np.ndarray) -> np.ndarray:
-        """A per-segment value repeated onto the rows of :meth:`y` (the last row: segment
-        S - 1)."""
-        return np.append(np.repeat(per_segment, self.knots), per_segment[-1])
+        return shifted.reshape(-1, 3)[self.grid.rows]
 
 
 class Planner(Protocol):
@@ -163,7 +154,8 @@ class Planner(Protocol):
 
     name: str
 
-    def solve(self, x: np.ndarray, stance: Stance, elapsed: float,
-              foot: np.ndarray | None = None) -> LocoPlan: ...  # fmt: skip
+    def solve(
+        self, x: np.ndarray, stance: Stance, elapsed: float, foot: np.ndarray | None = None
+    ) -> LocoPlan: ...
 
     def reset(self) -> None: ...

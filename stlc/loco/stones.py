@@ -29,11 +29,15 @@ class Stones:
     hy: np.ndarray
 
     def __post_init__(self) -> None:
-        arrays = [np.atleast_1d(np.asarray(getattr(self, f), dtype=float))
-                  for f in ("x", "y", "yaw", "hx", "hy")]  # fmt: skip
+        arrays = [
+            np.atleast_1d(np.asarray(getattr(self, f), dtype=float))
+            for f in ("x", "y", "yaw", "hx", "hy")
+        ]
         if len({a.shape for a in arrays}) != 1 or arrays[0].ndim != 1 or arrays[0].size == 0:
-            raise DataError(f"Stones: x, y, yaw, hx, hy must be equal-length vectors, got "
-                            f"shapes {[a.shape for a in arrays]}")  # fmt: skip
+            shapes = [a.shape for a in arrays]
+            raise DataError(
+                f"Stones: x, y, yaw, hx, hy must be equal-length vectors, got shapes {shapes}"
+            )
         if not all(np.all(np.isfinite(a)) for a in arrays):
             raise DataError("Stones: values must be finite")
         if np.any(arrays[3] <= 0) or np.any(arrays[4] <= 0):
@@ -46,8 +50,13 @@ class Stones:
 
     def spec_params(self) -> dict[str, np.ndarray]:
         """The array parameters of ``specs/stones.stl``."""
-        return {"stone_x": self.x, "stone_y": self.y, "stone_yaw": self.yaw,
-                "stone_hx": self.hx, "stone_hy": self.hy}  # fmt: skip
+        return {
+            "stone_x": self.x,
+            "stone_y": self.y,
+            "stone_yaw": self.yaw,
+            "stone_hx": self.hx,
+            "stone_hy": self.hy,
+        }
 
     def local(self, points: np.ndarray) -> np.ndarray:
         """(..., O, 2) coordinates of world points (..., 2) in each stone's own axes."""
@@ -70,8 +79,9 @@ class Stones:
         sy = np.array([1, 1, -1, -1, 1])
         lx, ly = sx[None] * self.hx[:, None], sy[None] * self.hy[:, None]
         c, s = np.cos(self.yaw)[:, None], np.sin(self.yaw)[:, None]
-        return np.stack([self.x[:, None] + c * lx - s * ly, self.y[:, None] + s * lx + c * ly],
-                        axis=-1)  # fmt: skip
+        return np.stack(
+            [self.x[:, None] + c * lx - s * ly, self.y[:, None] + s * lx + c * ly], axis=-1
+        )
 
     @classmethod
     def scenario(
@@ -112,13 +122,3 @@ def foothold_sequence(ep: Any) -> np.ndarray:
             rows.append(foot[:2])
             last = step
     return np.array(rows)
-
-
-def footholds_on_stones(ep: Any, stones: Stones) -> float:
-    """The exact monitor's robustness of ``on_stones`` (specs/stones.stl) on the executed
-    footholds of an episode: > 0 when every stance foot stood on a stone."""
-    from stlc.loco.mpc import load_specs
-
-    feet = foothold_sequence(ep)
-    phi = load_specs().formula("on_stones", **stones.spec_params())
-    return float(phi.robustness({"foot_x": feet[:, 0], "foot_y": feet[:, 1]}))

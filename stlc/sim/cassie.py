@@ -30,12 +30,12 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from stlc.errors import StlcError
+from stlc.loco.collision.pairs import PAIRS, SIDES
 
 if TYPE_CHECKING:  # MuJoCo is imported lazily so that `import stlc` stays light.
     import mujoco
 
 ROBOT = "agility_cassie"
-SIDES = ("left", "right")
 
 #: Every joint of one leg, in qpos order. ``achilles-rod`` is a ball joint (4 qpos, 3 dofs).
 LEG_JOINTS = (
@@ -51,8 +51,6 @@ CLOSURE = ("achilles-rod", "tarsus", "foot-crank", "plantar-rod")
 
 #: The links of the collision model and the bodies that carry their capsules.
 LINKS = {"S": "shin", "T": "tarsus", "A": "achilles-rod"}
-#: The six collision pairs of the paper (Sec. IV-B): left link letter, right link letter.
-PAIRS = ("LSRS", "LSRT", "LSRA", "LTRS", "LTRT", "LARS")
 
 #: Radius of the achilles-rod capsule (m). The rod mesh is 6.4 mm thick along its shaft with
 #: 9.6 mm ball sockets at both ends; the capsule bounds the whole mesh (checked in the tests).

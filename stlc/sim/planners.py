@@ -4,7 +4,7 @@ A MuJoCo planner has ``plan(RomEstimate) -> GaitReference``. Two kinds:
 
 - ``alip``: :class:`stlc.sim.alip.AlipPlanner`, the ALIP law on the robot's measured angular
   momentum with its own smooth swing path (the baseline of the experiments);
-- ``rom-alip``: the ROM planner :class:`stlc.loco.alip.AlipPlanner` run through
+- ``rom-alip``: the ROM planner :class:`stlc.loco.alip.RomAlipPlanner` run through
   :class:`RomPlanner`, which feeds any :class:`stlc.loco.plan.Planner` (the STL-MPC included)
   the estimated ROM state and turns its :class:`~stlc.loco.plan.LocoPlan` into a reference;
 - ``rom-smooth-mpc``, ``rom-mip-mpc``: the STL-MPC (:class:`stlc.loco.mpc.StlMpc`) the same
@@ -65,7 +65,7 @@ def _stl_mpc(backend: str) -> Callable[[GaitParams, tuple[float, float]], RomPla
 #: Factories by name: (gait, commanded velocity (v_x, v_y)) -> planner.
 PLANNERS: dict[str, Callable[[GaitParams, tuple[float, float]], object]] = {
     "alip": lambda gait, v: AlipPlanner(gait, velocity=v),
-    "rom-alip": lambda gait, v: RomPlanner(rom_alip.AlipPlanner(gait=gait, v_des=v), gait),
+    "rom-alip": lambda gait, v: RomPlanner(rom_alip.RomAlipPlanner(gait=gait, v_des=v), gait),
     "rom-smooth-mpc": _stl_mpc("smooth"),
     "rom-mip-mpc": _stl_mpc("mip"),
 }

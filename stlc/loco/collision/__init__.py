@@ -8,6 +8,6 @@
 
 from stlc.loco.collision.data import BOX, FEATURES
 from stlc.loco.collision.model import EPS, CollisionModel
-from stlc.sim.cassie import PAIRS
+from stlc.loco.collision.pairs import PAIRS
 
 __all__ = ["BOX", "EPS", "FEATURES", "PAIRS", "CollisionModel"]

@@ -2,7 +2,7 @@
 
 A sample is a left-stance ROM configuration (locomotion.md section 1, stance-foot frame):
 features ``[p_com (3), p_sw (3)]`` drawn uniformly from :data:`BOX`, and its label the six
-signed pair distances (m, :data:`stlc.sim.cassie.PAIRS` order) of the pose that
+signed pair distances (m, :data:`~stlc.loco.collision.pairs.PAIRS` order) of the pose that
 :meth:`stlc.sim.ik.CassieIK.rom` gives (pelvis level and facing forward, feet level and facing
 forward, springs at rest), measured with ``mujoco.mj_geomDistance`` (min over each link's
 capsules). Draws the IK cannot reach are redrawn (``attempts`` counts them). Poses beyond the
@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from stlc.errors import DataError
-from stlc.sim.cassie import PAIRS
+from stlc.loco.collision.pairs import PAIRS
 
 #: Feature names, in input order (the stance-foot frame of the ROM).
 FEATURES = ("p_com_x", "p_com_y", "p_com_z", "p_sw_x", "p_sw_y", "p_sw_z")

@@ -18,7 +18,7 @@ import numpy as np
 
 from stlc.loco.collision.data import GroundTruth
 from stlc.loco.collision.model import EPS, CollisionModel
-from stlc.sim.cassie import PAIRS
+from stlc.loco.collision.pairs import PAIRS
 
 #: CoM relative to the stance foot (m): over the foot, at the ROM's h = 0.8 m (locomotion.md).
 COM = (0.0, 0.0, 0.8)

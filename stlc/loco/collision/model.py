@@ -34,7 +34,7 @@ import numpy as np
 
 from stlc.errors import DataError, StlcError
 from stlc.loco.collision.data import FEATURES
-from stlc.sim.cassie import PAIRS, SIDES
+from stlc.loco.collision.pairs import PAIRS, SIDES
 
 #: Collision margin of MPC constraint (7), g(x) >= EPS (m): the paper's value.
 EPS = 0.03
@@ -58,7 +58,7 @@ _BATCH = 1024  # rows per block of a batched evaluation (keeps the hidden layers
 
 def shipped_weights() -> Path:
     """Path of the weights shipped in the package (trained on the full 10^6-sample set)."""
-    return Path(str(resources.files("stlc.loco.collision") / "weights.npz"))
+    return Path(str(resources.files(__package__) / "weights.npz"))
 
 
 class CollisionModel:

@@ -18,7 +18,7 @@ import numpy as np
 from stlc.errors import StlcError
 from stlc.loco.collision.data import FEATURES, load
 from stlc.loco.collision.model import HIDDEN, CollisionModel
-from stlc.sim.cassie import PAIRS
+from stlc.loco.collision.pairs import PAIRS
 
 #: Training defaults (chosen by measurement, docs/collision.md: the number of Adam steps matters
 #: most; a peak rate of 1e-2 beat 3e-3, and Huber beat the squared error on the MAE).

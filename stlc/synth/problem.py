@@ -1,37 +1,21 @@
-"""The planner front: a spec, a system and a horizon in, a :class:`Plan` out, either backend.
+"""The planning problem: systems, costs, the validated :class:`PlanProblem` and the :class:`Plan`.
 
-Given a bound formula phi over the system's outputs, ``plan`` solves ::
-
-    maximise    rho(phi, y, 0) - cost(x, u)
-    subject to  x_{k+1} = A x_k + B u_k,  y_k = C x_k + D u_k,   k = 0..T
-                x_0 = x0,  state and input bounds,  rho >= rho_min (if given)
-
-or, for a :class:`NonlinearSystem` (smooth backend only), x_{k+1} = f(x_k, u_k) and
-y_k = g(x_k, u_k).
-
-with the MIP backend (exact robustness, mixed-integer, cvxpy) or the smooth backend (smooth
-robustness, IPOPT through CasADi). The plan has T + 1 samples, t = 0..T (T = ``horizon``).
-Whatever the backend, the returned plan is checked by the exact monitor: ``rho_check`` is the
-monitor's robustness of the plan's outputs, next to the optimiser's own ``rho``.
-
-Backends live in :mod:`stlc.backends`; each exposes ``solve(problem: PlanProblem) -> Plan``
-and never needs to validate the problem again.
+:func:`plan_problem` validates the user's input once; a planner (:mod:`stlc.synth.mip`,
+:mod:`stlc.synth.smooth`) takes the :class:`PlanProblem` and returns a :class:`Plan`, which
+:func:`check` completes with the exact monitor's robustness.
 """
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
 
+from stlc.core import formula_signals
 from stlc.errors import DataError
 from stlc.formula import Formula
-
-#: Backend name -> module exposing ``solve(problem) -> Plan``.
-BACKENDS = {"mip": "stlc.backends.mip", "smooth": "stlc.backends.smooth"}
 
 
 @dataclass
@@ -240,8 +224,6 @@ def output_names(formula: Formula, system: Any) -> tuple[str, ...]:
             f"{len(formula.signals)} signals ({', '.join(formula.signals)}); give "
             "LinearSystem(outputs=[...]) to name the outputs"
         )
-    from stlc.core import formula_signals
-
     missing = sorted(formula_signals(formula.node) - set(names))
     if missing:
         raise DataError(
@@ -265,7 +247,7 @@ def plan_problem(
     """The validated :class:`PlanProblem` that :func:`plan` hands to a backend.
 
     Useful on its own to build a backend's solver once and re-solve it (see
-    :class:`stlc.backends.smooth.SmoothPlanner`). Bad input raises a
+    :class:`stlc.synth.smooth.SmoothPlanner`). Bad input raises a
     :class:`~stlc.errors.StlcError`.
     """
     x0 = np.asarray(x0, dtype=float).reshape(-1)
@@ -296,42 +278,23 @@ def plan_problem(
             f"'{formula.name}' ({need} samples): use horizon >= {need}"
         )
     return PlanProblem(
-        formula=formula, system=system, x0=x0, horizon=horizon,
-        outputs=output_names(formula, system), dt=dt, cost=cost, rho_min=rho_min,
-        time_limit=time_limit, solver=solver, options=dict(options),
-    )  # fmt: skip
+        formula=formula,
+        system=system,
+        x0=x0,
+        horizon=horizon,
+        outputs=output_names(formula, system),
+        dt=dt,
+        cost=cost,
+        rho_min=rho_min,
+        time_limit=time_limit,
+        solver=solver,
+        options=dict(options),
+    )
 
 
 def check(result: Plan, problem: PlanProblem) -> Plan:
     """Fill ``rho_check``: the exact monitor's robustness of the plan's outputs."""
     if result.y is not None:
-        result.rho_check = problem.formula.robustness(result.signals(problem.outputs),
-                                                      dt=problem.dt)  # fmt: skip
+        signals = result.signals(problem.outputs)
+        result.rho_check = problem.formula.robustness(signals, dt=problem.dt)
     return result
-
-
-def plan(
-    formula: Formula,
-    system: Any,
-    x0: Any,
-    horizon: int,
-    backend: str = "mip",
-    solver: str | None = None,
-    cost: Cost | None = None,
-    rho_min: float | None = None,
-    time_limit: float | None = None,
-    **options: Any,
-) -> Plan:
-    """Plan a trajectory of ``horizon + 1`` samples maximising robustness minus cost.
-
-    See the module docstring for the problem solved; ``options`` are the backend's own
-    (:data:`stlc.backends.smooth.OPTIONS` for the smooth backend). Bad input raises a
-    :class:`~stlc.errors.StlcError`; a solver that fails returns a Plan with that status.
-    """
-    if backend not in BACKENDS:
-        raise DataError(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
-    problem = plan_problem(formula, system, x0, horizon, solver, cost, rho_min, time_limit,
-                           **options)  # fmt: skip
-    result: Plan = importlib.import_module(BACKENDS[backend]).solve(problem)
-    result.backend = backend
-    return check(result, problem)

@@ -73,55 +73,66 @@ def _options(solver: str, time_limit: float | None, extra: dict[str, Any]) -> di
             opts["time_limit"] = float(time_limit)
         opts.update(extra)
         return opts
-    params: dict[str, Any] = {"limits/gap": DEFAULT_REL_GAP, "limits/absgap": DEFAULT_ABS_GAP,
-                              "numerics/feastol": DEFAULT_FEAS_TOL}  # fmt: skip
+    params: dict[str, Any] = {
+        "limits/gap": DEFAULT_REL_GAP,
+        "limits/absgap": DEFAULT_ABS_GAP,
+        "numerics/feastol": DEFAULT_FEAS_TOL,
+    }
     if time_limit is not None:
         params["limits/time"] = float(time_limit)
     params.update(extra)
     return {"scip_params": params}
 
 
-def _read_highs(raw: dict[str, Any]) -> tuple[str, str, bool, dict[str, Any]]:
+#: Each solver's statuses that have a name here (any other is an ``error``): optimal (SCIP's
+#: ``gaplimit`` is optimal within the requested gap), infeasible, stopped by the time limit.
+_STATUSES = {
+    "HIGHS": {"kOptimal": "optimal", "kInfeasible": "infeasible",
+              "kUnboundedOrInfeasible": "infeasible", "kTimeLimit": "time_limit"},
+    "SCIP": {"optimal": "optimal", "gaplimit": "optimal", "infeasible": "infeasible",
+             "inforunbd": "infeasible", "timelimit": "time_limit"},
+}  # fmt: skip
+
+
+def _read_highs(raw: dict[str, Any]) -> tuple[str, bool, dict[str, Any]]:
+    """(status, has a solution, statistics) of a HiGHS run."""
     status = raw["model_status"]
     info = raw["info"]
-    has_solution = info.primal_solution_status == 2  # kSolutionStatusFeasible
-    stats = {"mip_gap": float(info.mip_gap), "solver_time": float(raw["run_time"]),
-             "nodes": int(info.mip_node_count), "solver_status": status}  # fmt: skip
-    message = f"HiGHS model status {status}"
-    if status == "kOptimal":
-        return "optimal", message, has_solution, stats
-    if status in ("kInfeasible", "kUnboundedOrInfeasible"):
-        return "infeasible", message, False, stats
-    if status == "kTimeLimit":
-        return _time_limit(message, has_solution, stats)
-    return "error", message, False, stats
+    stats = {
+        "mip_gap": float(info.mip_gap),
+        "solver_time": float(raw["run_time"]),
+        "nodes": int(info.mip_node_count),
+        "solver_status": status,
+    }
+    return status, info.primal_solution_status == 2, stats  # kSolutionStatusFeasible
 
 
-def _time_limit(message: str, has_solution: bool, stats: dict[str, Any]
-                ) -> tuple[str, str, bool, dict[str, Any]]:  # fmt: skip
-    """The outcome of a solve stopped by its time limit, with or without a solution."""
-    kind = "feasible" if has_solution else "time_limit"
-    detail = "best solution so far" if has_solution else "no feasible solution found"
-    return kind, f"{message} (time limit reached, {detail})", has_solution, stats
-
-
-def _read_scip(raw: dict[str, Any]) -> tuple[str, str, bool, dict[str, Any]]:
+def _read_scip(raw: dict[str, Any]) -> tuple[str, bool, dict[str, Any]]:
+    """(status, has a solution, statistics) of a SCIP run."""
     status = raw["scip_status"]
-    has_solution = "primal" in raw
     model = raw.get("model")
     stats = {"solver_time": float(raw.get(cp.settings.SOLVE_TIME, 0.0)), "solver_status": status}
     if model is not None:
         with contextlib.suppress(Exception):
             stats["mip_gap"] = float(model.getGap())
             stats["nodes"] = int(model.getNNodes())
-    message = f"SCIP status '{status}'"
-    if status in ("optimal", "gaplimit"):  # gaplimit: optimal within the requested gap
-        return "optimal", message, has_solution, stats
-    if status in ("infeasible", "inforunbd"):
-        return "infeasible", message, False, stats
-    if status == "timelimit":
-        return _time_limit(message, has_solution, stats)
-    return "error", message, False, stats
+    return status, "primal" in raw, stats
+
+
+def _outcome(solver: str, raw: dict[str, Any]) -> tuple[str, str, bool, dict[str, Any]]:
+    """(status, message, has a solution, statistics) of a run, in the planner's words."""
+    if solver == "HIGHS":
+        status, has_solution, stats = _read_highs(raw)
+        message = f"HiGHS model status {status}"
+    else:
+        status, has_solution, stats = _read_scip(raw)
+        message = f"SCIP status '{status}'"
+    kind = _STATUSES[solver].get(status, "error")
+    if kind == "time_limit":  # with or without a solution
+        detail = "best solution so far" if has_solution else "no feasible solution found"
+        kind = "feasible" if has_solution else "time_limit"
+        return kind, f"{message} (time limit reached, {detail})", has_solution, stats
+    return kind, message, has_solution and kind == "optimal", stats
 
 
 def run(
@@ -144,10 +155,10 @@ def run(
         with _quiet(not verbose):
             raw = chain.solver.solve_via_data(data, False, verbose, opts)
     except Exception as err:  # a solver crash or a rejected option: report, do not raise
-        return SolveOutcome("error", f"{solver} failed: {type(err).__name__}: {err}",
-                            compiled - start, time.perf_counter() - compiled)  # fmt: skip
+        message = f"{solver} failed: {type(err).__name__}: {err}"
+        return SolveOutcome("error", message, compiled - start, time.perf_counter() - compiled)
     solved = time.perf_counter()
-    status, message, has_solution, info = (_read_highs if solver == "HIGHS" else _read_scip)(raw)
+    status, message, has_solution, info = _outcome(solver, raw)
     if has_solution:
         try:
             with warnings.catch_warnings():  # "may be inaccurate": the status says it already

@@ -1,0 +1,89 @@
+"""What the STL-MPC hands a backend (:class:`MpcProblem`) and what it gets back (:class:`Result`).
+
+:class:`~stlc.loco.mpc.StlMpc` builds one backend program per spec and per stance leg of
+segment 0 (the stance pattern fixes the ``side`` signal and which knots the collision function
+sees mirrored) and re-solves it from each measured state; a backend is any class with the
+:class:`MpcBackend` interface (:mod:`stlc.loco.mpc_smooth`, :mod:`stlc.loco.mpc_mip`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from stlc.formula import Formula
+from stlc.loco.plan import LocoPlan
+from stlc.loco.rom import GaitParams, Stance
+from stlc.loco.transcription import Knots
+
+
+@dataclass(frozen=True)
+class MpcProblem:
+    """One program of the STL-MPC (paper eq. 4-9) for a bound spec and the stance legs."""
+
+    formula: Formula
+    """The bound spec whose robustness the plan maximises."""
+    legs: tuple[Stance, ...]
+    """Stance leg of each segment (S = N + 1 of them, alternating)."""
+    gait: GaitParams
+    """The ROM and gait constants (``gait.knots`` knots per segment)."""
+    T_bounds: tuple[float, float]
+    """(T_min, T_max) of the full steps (eq. 8)."""
+    w: float
+    """Weight of the input cost (eq. 4)."""
+    collision: Callable[[Any], Any] | None = None
+    """g(x) of constraint (7) on a left-stance state, or None."""
+    eps: float = 0.0
+    """The threshold of constraint (7): g(x) >= eps."""
+    k: float = 10.0
+    """Sharpness of the smooth robustness (smooth backend)."""
+    method: str = "lse"
+    """Smooth semantics (smooth backend)."""
+    options: Mapping[str, Any] = field(default_factory=dict)
+    """The backend's own options."""
+    on_stones: bool = False
+    """Whether the specs place the footholds on stepping stones."""
+
+    @property
+    def knots(self) -> Knots:
+        """The knot grid of the plan."""
+        return Knots(len(self.legs), self.gait.knots)
+
+    def check(self, plan: LocoPlan) -> float:
+        """The exact monitor's robustness of the spec on a plan."""
+        return float(self.formula.robustness(plan.signals()))
+
+
+@dataclass
+class Result:
+    """What a backend's ``solve`` returns: the plan (None if the solve failed: the MPC then
+    falls back) and the solver's words."""
+
+    plan: LocoPlan | None
+    message: str
+
+
+class MpcBackend(Protocol):
+    """A backend: built once from a :class:`MpcProblem`, then solved from each state.
+
+    ``solve`` plans from the measured state ``x`` (stance frame), ``elapsed`` seconds into the
+    current step, with segment 0's stance foot at ``origin`` (world), starting from ``guess``
+    (the shifted previous plan, or ALIP's), with T^0 within ``bounds0``; ``continuing`` says the
+    previous solve was this program's, earlier in the same step (its multipliers may
+    warm-start this one).
+    """
+
+    def __init__(self, problem: MpcProblem) -> None: ...
+
+    def solve(
+        self,
+        x: np.ndarray,
+        elapsed: float,
+        origin: np.ndarray,
+        guess: LocoPlan,
+        bounds0: tuple[float, float],
+        continuing: bool,
+    ) -> Result: ...
