@@ -10,7 +10,6 @@ The rows are kept as sparse term lists for :func:`stlc.backends.mip.compile.asse
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import NamedTuple, Protocol
 
 from stlc.backends.mip.expand import INF, LEAF, MAX, MIN, ConstLeaf, Expansion, PredLeaf
@@ -19,9 +18,9 @@ from stlc.backends.mip.expand import INF, LEAF, MAX, MIN, ConstLeaf, Expansion, 
 Terms = list[tuple[int, float]]
 
 
-@dataclass(frozen=True, slots=True)
-class Indicator:
-    """An indicator variable: a binary or a continuous auxiliary column."""
+class Indicator(NamedTuple):
+    """An indicator variable: a binary or a continuous auxiliary column (a tuple: guards are
+    deduplicated by value)."""
 
     binary: bool
     col: int

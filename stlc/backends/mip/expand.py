@@ -106,17 +106,18 @@ class UntilNode:
     right: int
 
 
-@dataclass(frozen=True, slots=True)
-class UntilTail:
-    """U_k(s) of the until node ``until`` (the recurrence of the package docstring)."""
+class UntilTail(NamedTuple):
+    """U_k(s) of the until node ``until`` (the recurrence of the package docstring). A tuple
+    (cheap to make and hash: it keys the memo of every tail); node ids are ints, so it never
+    equals one."""
 
     until: int
     k: int
 
 
 # ------------------------------------------------------------------------------ instances
-@dataclass(frozen=True, slots=True)
-class PredLeaf:
+# Leaf payloads are tuples (one per leaf: cheap to make), told apart by their class.
+class PredLeaf(NamedTuple):
     """The margin of predicate node ``node`` at sample ``t``, times ``sign``."""
 
     node: int
@@ -124,8 +125,7 @@ class PredLeaf:
     sign: float
 
 
-@dataclass(frozen=True, slots=True)
-class IffLeaf:
+class IffLeaf(NamedTuple):
     """``sign * (v_left - v_right)`` of two exact values (indices into Expansion.exact)."""
 
     left: int
@@ -133,8 +133,7 @@ class IffLeaf:
     sign: float
 
 
-@dataclass(frozen=True, slots=True)
-class ConstLeaf:
+class ConstLeaf(NamedTuple):
     value: float
 
 
