@@ -225,7 +225,7 @@ class StlMpc:
         self.options = dict(options or {})
         self.name = name or f"{backend}-mpc"
         self._module = importlib.import_module(BACKENDS[backend])
-        self._problems: dict[tuple[str, Stance], MpcBackend] = {}
+        self._backends: dict[tuple[str, Stance], MpcBackend] = {}
         self._prev: LocoPlan | None = None
 
     @property
@@ -283,10 +283,7 @@ class StlMpc:
         for name in self.specs:
             formula = self.formulas[name]
             guess = max(starts, key=lambda s: self.check(s, formula))
-            backend = self._problems.get((name, stance))
-            if backend is None:
-                backend = self._module.Backend(self.problem(name, stance))
-                self._problems[(name, stance)] = backend
+            backend = self._backend(name, stance)
             continuing = (
                 guess is shifted
                 and prev is not None
@@ -325,6 +322,21 @@ class StlMpc:
         )
         self._prev = chosen
         return chosen
+
+    def prepare(self) -> None:
+        """Build every problem now (one per spec and stance leg), so that no solve pays for a
+        build: a closed loop with planning latency calls this before it starts."""
+        for name in self.specs:
+            for stance in Stance:
+                self._backend(name, stance)
+
+    def _backend(self, name: str, stance: Stance) -> MpcBackend:
+        backend = self._backends.get((name, stance))
+        if backend is None:
+            backend = self._backends[(name, stance)] = self._module.Backend(
+                self.problem(name, stance)
+            )
+        return backend
 
     # ------------------------------------------------------------------ helpers
     def check(self, plan: LocoPlan, formula: Formula | None = None) -> float:
