@@ -12,8 +12,8 @@ import pytest
 
 import stlc
 from stlc.backends.mip import compile_mip
-from stlc.backends.mip_solvers import run
 from stlc.errors import SpecError
+from stlc.synth.mip_solvers import run
 
 SIG = {"x": np.array([3.0, 1, 4, 1, 5]), "y": np.array([2.0, 7, 1, 8, 2])}
 

@@ -116,12 +116,12 @@ def test_bad_references_are_data_errors():
 
 
 def test_a_rom_plan_becomes_a_reference_with_its_knots_and_footholds():
-    from stlc.loco.alip import AlipPlanner
+    from stlc.loco.alip import RomAlipPlanner
     from stlc.loco.rom import GaitParams, NominalGait
 
     gait = GaitParams()
     x = NominalGait.of(gait).state(Stance.LEFT, 0.1)
-    plan = AlipPlanner(gait=gait).solve(x, Stance.LEFT, 0.1)
+    plan = RomAlipPlanner(gait=gait).solve(x, Stance.LEFT, 0.1)
     ref = reference_from_plan(plan, 2.0, com_height=gait.h)
     K = plan.knots
     assert ref.stance is Stance.LEFT
@@ -141,7 +141,7 @@ def test_an_executable_reference_continues_the_last_one_and_lands_at_rest():
     """reference_from_plan with a SwingShape: from the previous reference's (p, v, a) at the
     re-plan, over the plan's foothold at rest at the planned touchdown, the controller's vertical
     profile from the step's lift-off (checked against vertical_profile and finite differences)."""
-    from stlc.loco.alip import AlipPlanner
+    from stlc.loco.alip import RomAlipPlanner
     from stlc.loco.reference import vertical_profile
     from stlc.loco.rom import GaitParams, NominalGait
 
@@ -149,7 +149,7 @@ def test_an_executable_reference_continues_the_last_one_and_lands_at_rest():
     shape = SwingShape(height=gait.swing_height)
     elapsed, t0 = 0.12, 5.0
     x = NominalGait.of(gait).state(Stance.LEFT, elapsed)
-    plan = AlipPlanner(gait=gait).solve(x, Stance.LEFT, elapsed)
+    plan = RomAlipPlanner(gait=gait).solve(x, Stance.LEFT, elapsed)
     start = (x[6:9] + np.array([0.0, 0.0, 0.01]), np.array([0.9, 0.1, 0.3]), np.array([2.0, -1.0, 0.5]))
     ref = reference_from_plan(plan, t0, gait.h, shape=shape, start=start, z_liftoff=0.0)
     p, v, _ = ref.swing.at(t0 + 1e-12)
