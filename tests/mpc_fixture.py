@@ -114,7 +114,8 @@ def planner(backend: str, kind: str) -> Any:
     if kind == "stones":
         return StlMpc(backend=backend, stones=Stones.scenario(seed=2, n=6, start=(0.0, 0.15)))
     if kind == "collision":
-        return StlMpc(backend=backend, collision=CollisionModel.load().casadi("left"))
+        return StlMpc(backend=backend, collision=CollisionModel.load().casadi("left"),
+                      collision_form="exact")
     return StlMpc(backend=backend)
 
 

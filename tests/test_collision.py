@@ -249,3 +249,24 @@ def test_cli_without_the_model_says_what_to_set(monkeypatch, capsys, tmp_path):
     err = capsys.readouterr().err
     assert "Set MENAGERIE_ROOT to a directory that contains agility_cassie/" in err
     assert "Traceback" not in err
+
+
+def test_numpy_linearisation_matches_casadis_jacobian(model):
+    """CollisionModel.linearise (what the linearised constraint (7) evaluates) against the
+    CasADi function's values and its AD Jacobian, both stances; a CasADi symbol goes through the
+    CasADi function."""
+    import casadi as ca
+
+    rng = np.random.default_rng(5)
+    com, swing = sample_rom(rng, 25)
+    x = np.concatenate([com, rng.normal(0, 0.3, (25, 3)), swing], axis=1)
+    for stance in ("left", "right"):
+        g = model.casadi(stance)
+        jac = ca.Function("J", [g.mx_in(0)], [ca.jacobian(g(g.mx_in(0)), g.mx_in(0))])
+        values, J = model.linearise(x, stance)
+        for i in range(len(x)):
+            np.testing.assert_allclose(values[i], np.array(g(x[i])).ravel(), atol=1e-12)
+            np.testing.assert_allclose(J[i], np.array(jac(x[i])), atol=1e-12)
+    sym = ca.SX.sym("x", 9)
+    out = ca.Function("g", [sym], [model(sym)])
+    np.testing.assert_allclose(np.array(out(x[0])).ravel(), model(x[0]), atol=1e-7)

@@ -72,3 +72,31 @@ def test_collision_knots_skip_the_measured_state_and_mirror_right_stance():
     knots = Knots(3, K).collision_knots(legs)
     assert len(knots) == 3 * (K + 1) - 1 and (0, 0, True) not in knots
     assert all(m == (legs[j] is Stance.RIGHT) for j, _, m in knots)
+
+
+def test_collision_linearisation_is_the_mirrored_value_and_jacobian():
+    """CollisionLinearisation at a plan: g of each constrained knot (mirrored in right stance)
+    and its Jacobian with respect to the unmirrored knot state, by finite differences; the
+    generic CasADi path and the numpy path of the MLPs agree."""
+    from stlc.loco.collision import CollisionModel
+    from stlc.loco.rom import mirror
+    from stlc.loco.transcription import CollisionLinearisation
+
+    plan = _plan()
+    model = CollisionModel.load()
+    knots = Knots(plan.n_segments, plan.knots)
+    fast = CollisionLinearisation(model, knots, plan.stance)
+    generic = CollisionLinearisation(model.casadi("left"), knots, plan.stance)
+    v, J, xbar = fast(plan.x)
+    v2, J2, _ = generic(plan.x)
+    np.testing.assert_allclose(v, v2, atol=1e-12)
+    np.testing.assert_allclose(J, J2, atol=1e-12)
+    h = 1e-6
+    for i in (0, 12, len(fast.at) - 1):
+        j, k, mirrored = fast.at[i]
+        np.testing.assert_allclose(xbar[i], plan.x[j, k])
+        f = lambda s, m=mirrored: model(mirror(s) if m else s)  # noqa: E731
+        np.testing.assert_allclose(v[i], f(plan.x[j, k]), atol=1e-6)
+        fd = np.stack([(f(plan.x[j, k] + h * e) - f(plan.x[j, k] - h * e)) / (2 * h)
+                       for e in np.eye(N_STATE)], axis=1)
+        np.testing.assert_allclose(J[i], fd, atol=1e-5)

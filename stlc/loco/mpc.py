@@ -60,6 +60,9 @@ from stlc.loco.stones import Stones
 #: Backend name -> module with a ``Backend(problem: MpcProblem)`` class (an MpcBackend).
 BACKENDS = {"smooth": "stlc.loco.mpc_smooth", "mip": "stlc.loco.mpc_mip"}
 
+#: How the smooth backend imposes constraint (7) (see :mod:`stlc.loco.mpc_smooth`).
+COLLISION_FORMS = ("linear", "exact")
+
 #: The collision threshold eps of constraint (7) (m), the paper's value.
 COLLISION_EPS = 0.03
 
@@ -168,8 +171,10 @@ class StlMpc:
     after the current one, ``knots`` per step (default ``gait.knots``), ``w`` the input weight
     of eq. 4, ``T_bounds`` (T_min, T_max) (default the gait's). ``collision`` is any function
     g(x) -> vector of distances (CasADi-callable on a 9-vector state of a LEFT-stance step;
-    right-stance knots are mirrored first) constrained to g >= ``eps`` at every knot. ``k``
-    and ``method`` set the smooth robustness; ``options`` go to the backend (smooth: IPOPT
+    right-stance knots are mirrored first) constrained to g >= ``eps`` at every knot, in the
+    smooth backend linearised (``collision_form="linear"``, the default) or exactly
+    (``"exact"``; :mod:`stlc.loco.mpc_smooth` says what each costs). ``k`` and ``method`` set
+    the smooth robustness; ``options`` go to the backend (smooth: IPOPT
     options; mip: see :mod:`stlc.loco.mpc_mip`).
     """
 
@@ -183,6 +188,7 @@ class StlMpc:
         T_bounds: tuple[float, float] | None = None,
         collision: Callable[[Any], Any] | None = None,
         eps: float = COLLISION_EPS,
+        collision_form: str = "linear",
         gait: GaitParams | None = None,
         margins: Margins | None = None,
         stones: Stones | None = None,
@@ -219,7 +225,11 @@ class StlMpc:
             name: bind_spec(name, gait, self.box, self.N, stones, reach_margin)
             for name in self.specs
         }
+        if collision_form not in COLLISION_FORMS:
+            raise DataError(f"StlMpc: collision_form must be one of {', '.join(COLLISION_FORMS)}, "
+                            f"got {collision_form!r}")  # fmt: skip
         self.collision, self.eps = collision, float(eps)
+        self.collision_form = collision_form
         self.k, self.method = float(k), method
         self.backend = backend
         self.options = dict(options or {})
@@ -243,6 +253,7 @@ class StlMpc:
             w=self.w,
             collision=self.collision,
             eps=self.eps,
+            collision_form=self.collision_form,
             k=self.k,
             method=self.method,
             options=self.options,

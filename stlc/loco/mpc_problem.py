@@ -38,6 +38,10 @@ class MpcProblem:
     """g(x) of constraint (7) on a left-stance state, or None."""
     eps: float = 0.0
     """The threshold of constraint (7): g(x) >= eps."""
+    collision_form: str = "linear"
+    """How the smooth backend imposes (7): ``"linear"``, g linearised at the warm start and
+    re-linearised at the solution while the exact g is violated; ``"exact"``, g itself in the
+    NLP (see :mod:`stlc.loco.mpc_smooth`). The MIP backend always linearises."""
     k: float = 10.0
     """Sharpness of the smooth robustness (smooth backend)."""
     method: str = "lse"

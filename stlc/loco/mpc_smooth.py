@@ -9,6 +9,22 @@ robustness of the MPC's bound formula on the knot signal, its windows over the w
 lifted (``stlc.backends.smooth.compile_smooth_lifted``: one more variable and one sparse
 equality each, so that the Hessian is not dense over all knots).
 
+Constraint (7) comes in two forms (``MpcProblem.collision_form``):
+
+- ``"linear"`` (the default): g(x) >= eps linearised at the warm start's knots, the values and
+  Jacobians passed as parameters (:class:`~stlc.loco.transcription.CollisionLinearisation`);
+  after the solve the exact g is evaluated on the plan, and while it is violated by more than
+  :data:`COLLISION_TOL` the NLP is solved again linearised at that plan (at most
+  :data:`RELINEARISATIONS` times; a plan still violating it is not kept). Sequential
+  linearisation of the constraint only: the robustness and the dynamics stay exact.
+- ``"exact"``: g itself in the NLP. Measured (the shipped MLPs, N = 2, 31 knots): the SX
+  expansion of six 2 x 24 tanh networks per knot and their exact Hessian cost ~20 ms of Hessian
+  and ~12 ms of Jacobian per IPOPT iteration, 0.3 s a re-solve (7 iterations) against 33 ms
+  without them, and 75-140 s to build each NLP; generating C for it (CasADi's JIT) wrote 173 MB
+  of source. An MX formulation (the networks as one mapped call) built in 27 s but re-solved in
+  0.6 s (median). The linear form costs one mapped evaluation of g and its Jacobian per
+  linearisation.
+
 The knot signals, the swing-height pin and the collision knots are those of
 :mod:`stlc.loco.transcription` on CasADi symbols. The NLP is built once per spec and stance leg
 of segment 0 (the stance pattern fixes the ``side`` signal and which knots the collision
@@ -32,6 +48,7 @@ from stlc.errors import DataError
 from stlc.loco.mpc_problem import MpcProblem, Result
 from stlc.loco.plan import LocoPlan
 from stlc.loco.rom import N_INPUT, N_STATE, mirror, reset, taylor_step
+from stlc.loco.transcription import CollisionLinearisation
 from stlc.synth import ipopt
 
 #: IPOPT options tuned for the re-solves (docs/locomotion-mpc.md gives the measurements).
@@ -58,6 +75,13 @@ IPOPT_OPTIONS: dict[str, Any] = {
 #: "feasible" if it satisfies the constraints to FEASIBILITY_TOL, else the MPC falls back to
 #: the shifted previous plan.
 FEASIBILITY_TOL = 1e-6
+
+#: Largest violation of the exact constraint (7) a plan may keep (m), and how many times the
+#: linear form re-linearises at the solution before it gives up (see the module docstring).
+COLLISION_TOL = 1e-3
+RELINEARISATIONS = 2
+#: A linearised pair this far (m) above eps is not constrained in that solve.
+FAR = 0.1
 
 #: Sharpness of the soft problem solved first when a solve fails (k-continuation, as the
 #: smooth planner's default guess does: at small k the smooth operators average over their
@@ -95,11 +119,22 @@ class Backend:
                 eq.append(xk(j, k + 1) - taylor_step(xk(j, k), uk(j, k), T[j], g))
             for k in knots.pinned:
                 eq.append(xk(j, k)[8] - knots.swing_height(j, k, elapsed, T[0], g))
-        ineq = []
-        if problem.collision is not None:
+        ineq, lin_p = [], []
+        self.eps = problem.eps
+        self.lin: CollisionLinearisation | None = None
+        if problem.collision is not None and problem.collision_form == "exact":
             for j, k, mirrored in knots.collision_knots(self.legs):
                 state = mirror(xk(j, k)) if mirrored else xk(j, k)
                 ineq.append(ca.vec(problem.collision(state)) - problem.eps)
+        elif problem.collision is not None:
+            self.lin = CollisionLinearisation(problem.collision, knots, self.legs)
+            n, n_g = len(self.lin.at), self.lin.n_g
+            g0, jac = ca.SX.sym("g0", n_g, n), ca.SX.sym("J0", n_g * N_STATE, n)
+            xbar = ca.SX.sym("xbar", N_STATE, n)
+            for i, (j, k, _) in enumerate(self.lin.at):
+                J = ca.reshape(jac[:, i], n_g, N_STATE)
+                ineq.append(g0[:, i] + ca.mtimes(J, xk(j, k) - xbar[:, i]) - problem.eps)
+            lin_p = [ca.vec(g0), ca.vec(jac), ca.vec(xbar)]
         signals = knots.signals(X.T, U.T, self.legs, origin)
         used = {s: signals[s] for s in formula.signals if s in signals}
         t = time.perf_counter()
@@ -111,10 +146,11 @@ class Backend:
         base = ca.vertcat(ca.vec(X), ca.vec(U), T)
         self.n_base = base.numel()
         w = ca.vertcat(base, lifted.variables)
-        p = ca.vertcat(x0, elapsed, origin, sharp)
+        p = ca.vertcat(x0, elapsed, origin, sharp, *lin_p)
         eq.append(lifted.constraints)
         G = ca.vertcat(*eq, *ineq)
         n_eq = sum(e.numel() for e in eq)
+        self.n_eq = n_eq
         self.lbg = np.concatenate([np.zeros(n_eq), np.zeros(G.numel() - n_eq)])
         self.ubg = np.concatenate([np.zeros(n_eq), np.full(G.numel() - n_eq, np.inf)])
         self.n_w = w.numel()
@@ -169,35 +205,72 @@ class Backend:
         T = slice(n_base - S, n_base)
         lbx[T] = [bounds0[0]] + [self.T_bounds[0]] * (S - 1)
         ubx[T] = [bounds0[1]] + [self.T_bounds[1]] * (S - 1)
-        p = np.concatenate([x, [elapsed], origin[:2], [self.k]])
-        start = self._start(np.clip(self._pack(guess), lbx[:n_base], ubx[:n_base]), p)
-        args = {"x0": start, "p": p, "lbx": lbx, "ubx": ubx, "lbg": self.lbg, "ubg": self.ubg}
-        if continuing and self._lam is not None:
-            args["lam_x0"], args["lam_g0"] = self._lam
-        sol, kept, message = self._run(args)
-        if kept is None:  # k-continuation: the soft k = 1 problem first, then k again from it
-            soft_p = np.append(p[:-1], CONTINUATION_K)
-            soft = self._run({**args, "p": soft_p, "x0": self._start(start[:n_base], soft_p)})[0]
-            retry_start = self._start(ipopt.primal(soft)[:n_base], p)
-            sol, kept, retry = self._run({**args, "x0": retry_start})
-            message += f"; after k = {CONTINUATION_K:g} first: {retry}"
-        w = ipopt.primal(sol)
-        if kept is None or not np.all(np.isfinite(w)):
+        base = np.clip(self._pack(guess), lbx[:n_base], ubx[:n_base])
+        head = np.concatenate([x, [elapsed], origin[:2]])
+        at = guess.x
+        messages = []
+        for attempt in range(RELINEARISATIONS + 1 if self.lin is not None else 1):
+            p, lbg = self._params(head, self.k, at)
+            args = {"x0": self._start(base, p), "p": p, "lbx": lbx, "ubx": ubx,
+                    "lbg": lbg, "ubg": self.ubg}  # fmt: skip
+            if self._lam is not None and (continuing or attempt > 0):
+                args["lam_x0"], args["lam_g0"] = self._lam
+            sol, kept, message = self._run(args)
+            if kept is None:  # k-continuation: the soft k = 1 problem first, then k from it
+                soft_p = self._params(head, CONTINUATION_K, at)[0]
+                soft = self._run({**args, "p": soft_p, "x0": self._start(base, soft_p)})[0]
+                retry_start = self._start(ipopt.primal(soft)[:n_base], p)
+                sol, kept, retry = self._run({**args, "x0": retry_start})
+                message += f"; after k = {CONTINUATION_K:g} first: {retry}"
+            messages.append(message)
+            w = ipopt.primal(sol)
+            if kept is None or not np.all(np.isfinite(w)):
+                self._lam = None
+                return Result(None, "; ".join(messages))
+            self._lam = (np.asarray(sol["lam_x"]).reshape(-1),
+                         np.asarray(sol["lam_g"]).reshape(-1))  # fmt: skip
+            xs, us, Ts = self._unpack(w)
+            violation = self._violation(xs)
+            if violation <= COLLISION_TOL:
+                break
+            messages.append(f"collision violated by {violation * 1e3:.1f} mm: re-linearised")
+            at, base = xs, w[:n_base]
+        else:
             self._lam = None
-            return Result(None, message)
-        self._lam = (np.asarray(sol["lam_x"]).reshape(-1), np.asarray(sol["lam_g"]).reshape(-1))
-        xs, us, Ts = self._unpack(w)
+            return Result(None, "; ".join(messages))
         rho = float(self.rho_fn(w, p))
-        plan = LocoPlan(
-            x=xs, u=us, T=Ts, stance=self.legs, status=kept, message=message, rho=rho
-        )
+        message = "; ".join(messages)
+        plan = LocoPlan(x=xs, u=us, T=Ts, stance=self.legs, status=kept, message=message,
+                        rho=rho)  # fmt: skip
         return Result(plan, message)
+
+    def _params(self, head: np.ndarray, k: float,
+                at: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+        """The NLP's parameters (measured state, elapsed time, origin, sharpness and, for the
+        linear form of (7), the linearisation at knot states ``at``) and the constraints'
+        lower bounds: a linearised pair farther than :data:`FAR` from eps is left free (its
+        row has no barrier term; the exact check after the solve still sees it)."""
+        if self.lin is None:
+            return np.append(head, k), self.lbg
+        values, jac, xbar = self.lin(at)
+        p = np.concatenate([head, [k], values.reshape(-1), jac.transpose(0, 2, 1).reshape(-1),
+                            xbar.reshape(-1)])  # fmt: skip
+        lbg = self.lbg.copy()
+        lbg[self.n_eq:][values.reshape(-1) - self.eps > FAR] = -np.inf
+        return p, lbg
+
+    def _violation(self, xs: np.ndarray) -> float:
+        """How far (m) knot states ``xs`` violate the exact constraint (7) (0 if none)."""
+        if self.lin is None:
+            return 0.0
+        values = self.lin(xs)[0]
+        return float(max(self.eps - values.min(), 0.0))
 
     def _run(self, args: dict[str, Any]) -> tuple[Any, str | None, str]:
         """One IPOPT call: (solution, kept status or None, message)."""
         sol = self.solver(**args)
         g = np.asarray(sol["g"], dtype=float).reshape(-1)
-        out = ipopt.outcome(self.solver, [(self.lbg, g, self.ubg)])
+        out = ipopt.outcome(self.solver, [(args["lbg"], g, self.ubg)])
         status = out.plan_status(FEASIBILITY_TOL)
         if status not in ("optimal", "feasible"):
             status = "feasible" if out.feasible(FEASIBILITY_TOL) else None

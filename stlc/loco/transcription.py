@@ -11,7 +11,9 @@ transposed) and the MIP backend's cvxpy variables:
 - :meth:`Knots.swing_height`: the swing-foot height the MPC pins knots 1..K of every segment to
   (``swing_height * swing_profile(phase)``, the ALIP baseline's profile);
 - :meth:`Knots.collision_knots`: the knots where the collision constraint (7) holds, and which
-  of them the collision function (written for left stance) sees mirrored.
+  of them the collision function (written for left stance) sees mirrored;
+- :class:`CollisionLinearisation`: the collision function's values and Jacobians at those
+  knots of a plan, for the backends that linearise constraint (7).
 """
 
 from __future__ import annotations
@@ -112,6 +114,46 @@ class Knots:
             for j in range(self.S)
             for k in range(1 if j == 0 else 0, self.K + 1)
         ]
+
+
+class CollisionLinearisation:
+    """g(x) of constraint (7) and its Jacobian at every constrained knot of a plan (the
+    collision function is written for a left stance leg: right-stance knots are mirrored, and
+    their Jacobians are taken with respect to the unmirrored state), so that
+    ``g(xbar) + J (x - xbar) >= eps`` linearises (7) at a plan ``xbar``.
+
+    A collision function with a numpy ``linearise(states) -> (values, Jacobians)`` (the
+    collision MLPs, :class:`stlc.loco.collision.CollisionModel`) is evaluated by it; any other
+    through one mapped CasADi function of g and its Jacobian. Measured on the MLPs at the 31
+    knots of N = 2: numpy 1.1 ms a call, CasADi's virtual machine 15 ms."""
+
+    def __init__(self, collision: Any, knots: Knots, legs: Sequence[Stance]) -> None:
+        import casadi as ca
+
+        from stlc.loco.rom import mirror
+
+        self.at = knots.collision_knots(legs)
+        flip = np.asarray(mirror(np.eye(N_STATE)), dtype=float)
+        self._M = np.stack([flip if m else np.eye(N_STATE) for _, _, m in self.at])
+        self._numpy = getattr(collision, "linearise", None)
+        xs = ca.SX.sym("x", N_STATE)
+        gx = ca.vec(collision(xs))
+        self.n_g = int(gx.numel())
+        if self._numpy is None:
+            self._f = ca.Function("g", [xs], [gx, ca.jacobian(gx, xs)]).map(len(self.at))
+
+    def __call__(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """For knot states ``x`` (S, K+1, 9): (values (n, n_g), Jacobians (n, n_g, 9), the
+        knot states (n, 9)) at the n constrained knots."""
+        xbar = np.stack([x[j, k] for j, k, _ in self.at])
+        seen = np.einsum("nij,nj->ni", self._M, xbar)
+        if self._numpy is not None:
+            values, jac = self._numpy(seen)
+        else:
+            values, jac = (np.asarray(v, dtype=float) for v in self._f(seen.T))
+            values = values.reshape(self.n_g, -1, order="F").T
+            jac = jac.reshape(self.n_g, N_STATE, -1, order="F").transpose(2, 0, 1)
+        return values, np.einsum("nij,njk->nik", jac, self._M), xbar
 
 
 class _Ops:

@@ -96,14 +96,17 @@ class RomPlanner:
 
 
 def _stl_mpc(backend: str) -> Callable[[GaitParams, tuple[float, float]], RomPlanner]:
-    """The STL-MPC (stlc.loco.mpc) through RomPlanner; its nominal gait (the Riemannian
-    region's centre) walks at the commanded forward speed."""
+    """The STL-MPC (stlc.loco.mpc) through RomPlanner, with the self-collision constraint (7)
+    of the shipped MLPs (eps = 0.03 m); its nominal gait (the Riemannian region's centre) walks
+    at the commanded forward speed."""
 
     def make(gait: GaitParams, v: tuple[float, float]) -> RomPlanner:
+        from stlc.loco.collision import CollisionModel
         from stlc.loco.mpc import StlMpc
 
         walking = dataclasses.replace(gait, v_nom=v[0]) if v[0] > 0 else gait
-        return RomPlanner(StlMpc(backend=backend, gait=walking), gait)
+        mpc = StlMpc(backend=backend, gait=walking, collision=CollisionModel.load())
+        return RomPlanner(mpc, gait)
 
     return make
 

@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from stlc.errors import DataError, StlcError
+from stlc.loco._array import is_casadi
 from stlc.loco.collision.data import FEATURES
 from stlc.loco.collision.pairs import PAIRS, SIDES
 
@@ -141,12 +142,35 @@ class CollisionModel:
         )
         return self.predict_features(x, stance)
 
-    def __call__(self, x: Any, stance: str = "left") -> np.ndarray:
-        """g(x): predicted pair distances (..., 6) of ROM states x (..., 9)."""
+    def __call__(self, x: Any, stance: str = "left") -> Any:
+        """g(x): predicted pair distances (..., 6) of ROM states x (..., 9); on a CasADi
+        symbol, :meth:`casadi`'s function of it."""
+        if is_casadi(x):
+            return self.casadi(stance)(x)
         x = np.asarray(x, dtype=float)
         if x.shape[-1] != STATE_SIZE:
             raise DataError(f"collision model: a ROM state has 9 entries, got {x.shape}")
         return self.predict_features(x[..., STATE_FEATURES], stance)
+
+    def linearise(self, x: np.ndarray, stance: str = "left") -> tuple[np.ndarray, np.ndarray]:
+        """g and its Jacobian at ROM states ``x`` (n, 9), in float64: (values (n, 6),
+        Jacobians (n, 6, 9); the columns of v_com are 0). Per pair p, with the fused layers,
+        dg_p/dz = w3_p diag(1 - h2^2) W2_p diag(1 - h1^2) W1_p."""
+        x = np.atleast_2d(np.asarray(x, dtype=float))
+        if x.shape[-1] != STATE_SIZE:
+            raise DataError(f"collision model: a ROM state has 9 entries, got {x.shape}")
+        f = self._fused[stance]
+        P, H = len(PAIRS), HIDDEN
+        z = x[:, STATE_FEATURES]
+        h1 = np.tanh(z @ f["w1"].T + f["b1"]).reshape(-1, P, H)  # (n, P, H)
+        h2 = np.tanh(np.einsum("pij,npj->npi", f["w2"], h1) + f["b2"])  # (n, P, H)
+        values = np.einsum("pi,npi->np", f["w3"], h2) + f["b3"]
+        d2 = f["w3"] * (1 - h2**2)  # (n, P, H)
+        d1 = np.einsum("npi,pij->npj", d2, f["w2"]) * (1 - h1**2)  # (n, P, H)
+        dz = np.einsum("npj,pjd->npd", d1, f["w1"].reshape(P, H, -1))  # (n, P, 6)
+        jac = np.zeros((len(x), P, STATE_SIZE))
+        jac[:, :, STATE_FEATURES] = dz
+        return values, jac
 
     def predict_features(self, x: np.ndarray, stance: str = "left") -> np.ndarray:
         """Predicted distances (..., 6) from feature vectors (..., 6) = [p_com, p_sw]."""
