@@ -16,27 +16,30 @@ for the new stance leg at each touchdown), and the keyframe (p_com_x = 0, found 
 flow) of the second step after the pushed one, and of every later simulated step, lies inside
 the Riemannian region (rho_riem > 0): "back inside within two steps, and stays".
 
-The batch runner (:func:`run_grid`) runs a planner over a :class:`~stlc.loco.push.PushGrid`
-(the paper's 432 pushes by default), appends one CSV row per push and skips pushes already in
-the file, so an interrupted run resumes. :func:`max_recovered` and
-:func:`stlc.loco.plots.plot_push_grid` summarise it.
+The verdict (:func:`recovery_verdict`) is the one both loops use: the MuJoCo loop applies it
+to the robot's measured keyframes.
+
+The push grid runs through :mod:`stlc.sweep` as its ``rom`` loop: :func:`specs` makes the
+specs of a :class:`~stlc.loco.push.PushGrid` (the paper's 432 pushes by default) for a planner
+of :data:`ROM_PLANNERS`, :func:`run_spec` runs one (one planner per worker process, reset
+between episodes). :func:`max_recovered` and :func:`stlc.loco.plots.plot_push_grid` summarise
+the rows.
 """
 
 from __future__ import annotations
 
-import csv
 import itertools
 import math
-from collections.abc import Callable, Iterable
-from concurrent.futures import ProcessPoolExecutor
+import time
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 from scipy.optimize import brentq
 
 from stlc.errors import DataError, StlcError
+from stlc.loco.alip import AlipPlanner
 from stlc.loco.plan import LocoPlan, Planner
 from stlc.loco.push import PAPER_GRID, Push, PushGrid
 from stlc.loco.riemannian import RiemannianBox
@@ -46,6 +49,28 @@ _ZERO_U = np.zeros(3)
 
 #: The paper's recovery criterion: the keyframe back inside the region within two steps.
 RECOVER_BY = 2
+#: Steps whose keyframes are judged, from the ``recover_by``-th after the pushed one: inside
+#: the region, and still inside one step later.
+JUDGED_STEPS = 2
+
+
+def recovery_verdict(rhos: Sequence[float | None], first: int,
+                     needed: int = JUDGED_STEPS) -> tuple[bool | None, str]:  # fmt: skip
+    """The recovery verdict of both loops (ROM and MuJoCo) from the keyframes of the judged
+    steps: ``rhos`` holds rho_riem of the keyframe of steps ``first``, ``first + 1``, ...
+    after the pushed one (those that have ended so far, in order; None for a step without a
+    keyframe). Recovered when ``needed`` of them are all inside the region (rho > 0);
+    not recovered at the first that is not; None while undecided. Returns (verdict, reason).
+    """
+    for j, rho in enumerate(rhos[:needed], start=first):
+        if rho is None:
+            return False, f"no keyframe (p_com_x = 0) in step {j} after the push"
+        if not rho > 0:
+            return False, (f"keyframe of step {j} after the push outside the Riemannian region "
+                           f"(rho = {rho:.3f})")  # fmt: skip
+    if len(rhos) < needed:
+        return None, ""
+    return True, "recovered"
 
 
 @dataclass(frozen=True)
@@ -84,7 +109,8 @@ class Episode:
     max_guard_error: float = 0.0
     """Largest swing-foot height at a touchdown (the plan's guard residual, m)."""
     n_solves: int = 0
-    solve_time: float = 0.0
+    solve_times: list[float] = field(default_factory=list)
+    """Wall time of each solve (s)."""
     fallbacks: int = 0
     """Plans whose status was not ok (e.g. a failed solve replaced by the previous plan)."""
     first_inside: int | None = None
@@ -171,7 +197,7 @@ def simulate(
         except StlcError as err:
             return fail(f"planner error at t = {t:.3f} s: {err}")
         ep.n_solves += 1
-        ep.solve_time += plan.solve_time or 0.0
+        ep.solve_times.append(plan.solve_time or 0.0)
         ep.fallbacks += not plan.ok
         if push is not None and step == 0 and elapsed == 0.0:
             start = t + push.phase * float(plan.T[0])
@@ -227,15 +253,10 @@ def simulate(
     log.store(ep)
     inside = [j for j in range(1, steps_after + 1) if (ep.keyframe_rho(j) or -1.0) > 0]
     ep.first_inside = inside[0] if inside else None
-    for j in range(recover_by, steps_after + 1):
-        rho = ep.keyframe_rho(j)
-        if rho is None:
-            ep.reason = f"no keyframe (p_com_x = 0) in step {j}"
-            return ep
-        if rho <= 0:
-            ep.reason = f"keyframe of step {j} outside the Riemannian region (rho = {rho:.3f})"
-            return ep
-    ep.recovered, ep.reason = True, "recovered"
+    judged = range(recover_by, steps_after + 1)
+    verdict, ep.reason = recovery_verdict([ep.keyframe_rho(j) for j in judged], recover_by,
+                                          len(judged))  # fmt: skip
+    ep.recovered = bool(verdict)
     return ep
 
 
@@ -261,114 +282,101 @@ def _keyframe(
 
 
 # ----------------------------------------------------------------------------------------------
-# The push grid
+# The push grid: the ``rom`` loop of stlc.sweep
 
-CSV_FIELDS: tuple[str, ...] = (
-    "planner", "force", "direction", "phase", "recovered", "reason", "first_inside",
-    "rho_step2", "rho_last", "min_reach_margin", "n_solves", "solve_time", "fallbacks",
-)
+#: Steps simulated after the pushed one (the verdict judges steps RECOVER_BY..STEPS_AFTER).
+STEPS_AFTER = 3
 
 
-def _key(planner: str, force: float, direction: float, phase: float) -> tuple[str, ...]:
-    return (planner, f"{float(force):g}", f"{float(direction):g}", f"{float(phase):g}")
+def _stl_mpc(backend: str) -> Callable[..., Planner]:
+    def make(**kw: Any) -> Planner:
+        from stlc.loco.mpc import StlMpc
+
+        return StlMpc(backend=backend, **kw)
+
+    return make
 
 
-def episode_row(ep: Episode) -> dict[str, Any]:
-    """The CSV row of an episode (CSV_FIELDS)."""
-    if ep.push is None:
-        raise DataError("episode_row: the episode has no push")
-    last = int(ep.step[-1]) if len(ep.step) else 0
+#: The ROM loop's planners by name (a spec's controller): factory(gait=..., **options).
+ROM_PLANNERS: dict[str, Callable[..., Planner]] = {
+    "alip": AlipPlanner,
+    "smooth-mpc": _stl_mpc("smooth"),
+    "mip-mpc": _stl_mpc("mip"),
+}
+
+
+def specs(controller: str, grid: PushGrid = PAPER_GRID, speed: float | None = None,
+          steps_after: int = STEPS_AFTER, recover_by: int = RECOVER_BY,
+          **planner_options: Any) -> list[Any]:  # fmt: skip
+    """The ROM loop's specs of a grid for a planner of :data:`ROM_PLANNERS`: options are the
+    planner's keywords and ``steps_after``; ``speed`` defaults to the gait's v_nom."""
+    from stlc.sweep.spec import grid_specs
+
+    v = GaitParams().v_nom if speed is None else speed
+    return grid_specs("rom", controller, v, grid, recover_by,
+                      {"steps_after": steps_after, **planner_options})  # fmt: skip
+
+
+def prepare(specs: Sequence[Any], executor: Any = None, cache: Any = None,
+            snapshots: bool = True, progress: bool = True) -> None:  # fmt: skip
+    """Check a sweep's ROM specs (nothing is shared between episodes)."""
+    for spec in specs:
+        if spec.controller not in ROM_PLANNERS:
+            raise DataError(f"unknown ROM planner {spec.controller!r}: expected one of "
+                            f"{', '.join(ROM_PLANNERS)}")  # fmt: skip
+        if spec.speed <= 0:
+            raise DataError(f"the ROM push grid needs forward walking, got speed {spec.speed}")
+        steps_after = spec.options.get("steps_after", STEPS_AFTER)
+        if int(steps_after) != steps_after or not 1 <= spec.recover_by <= steps_after:
+            raise DataError(f"need 1 <= recover_by <= steps_after, got {spec.recover_by}, "
+                            f"{steps_after}")  # fmt: skip
+
+
+_PLANNERS: dict[tuple[str, ...], Planner] = {}
+
+
+def _planner(spec: Any) -> tuple[Planner, GaitParams, int]:
+    """This process's planner for a spec (built once per controller, speed and options:
+    ``simulate`` resets it)."""
+    options = dict(spec.options)
+    steps_after = int(options.pop("steps_after", STEPS_AFTER))
+    gait = GaitParams(v_nom=spec.speed)
+    key = (spec.controller, spec.key[2], spec.key[-1])
+    if key not in _PLANNERS:
+        _PLANNERS[key] = ROM_PLANNERS[spec.controller](gait=gait, **options)
+    return _PLANNERS[key], gait, steps_after
+
+
+def rom_outcome(recovered: bool, reason: str) -> str:
+    """The outcome word of a ROM episode (the MuJoCo loop's words where they mean the same)."""
+    if recovered:
+        return "recovered"
+    for prefix, kind in (("reach", "reach"), ("planner error", "planner-error"),
+                         ("no touchdown", "no-touchdown"), ("non-finite", "nan")):  # fmt: skip
+        if reason.startswith(prefix):
+            return kind
+    return "not-steady"
+
+
+def run_spec(spec: Any, shared: Any = None) -> dict[str, Any]:
+    """Run one ROM episode of a sweep; its result columns (:data:`stlc.sweep.table.RESULTS`)."""
+    from stlc.sweep.table import solve_stats
+
+    planner, gait, steps_after = _planner(spec)
+    tic = time.perf_counter()
+    ep = simulate(planner, spec.push, gait=gait, steps_after=steps_after,
+                  recover_by=spec.recover_by)  # fmt: skip
+    rhos = [ep.keyframe_rho(j) for j in range(spec.recover_by, steps_after + 1)]
+    rhos = [r for r in rhos if r is not None]
     return {
-        "planner": ep.planner,
-        "force": f"{ep.push.force:g}",
-        "direction": f"{ep.push.direction:g}",
-        "phase": f"{ep.push.phase:g}",
-        "recovered": int(ep.recovered),
-        "reason": ep.reason,
-        "first_inside": "" if ep.first_inside is None else ep.first_inside,
-        "rho_step2": _num(ep.keyframe_rho(2)),
-        "rho_last": _num(ep.keyframe_rho(last)),
-        "min_reach_margin": _num(ep.min_reach_margin),
-        "n_solves": ep.n_solves,
-        "solve_time": f"{ep.solve_time:.4f}",
-        "fallbacks": ep.fallbacks,
-    }
-
-
-def _num(v: float | None) -> str:
-    return "" if v is None else f"{v:.4f}"
-
-
-def read_rows(csv_path: str | Path) -> list[dict[str, str]]:
-    """The rows of a push-grid CSV (empty if the file does not exist)."""
-    path = Path(csv_path)
-    if not path.exists():
-        return []
-    with path.open(newline="") as fh:
-        reader = csv.DictReader(fh)
-        missing = set(CSV_FIELDS) - set(reader.fieldnames or ())
-        if missing:
-            raise DataError(f"{path}: not a push-grid CSV (missing columns {sorted(missing)})")
-        return list(reader)
-
-
-_WORKER: dict[str, Any] = {}
-
-
-def _init_worker(factory: Callable[[], Planner], gait: GaitParams | None) -> None:
-    _WORKER["planner"], _WORKER["gait"] = factory(), gait
-
-
-def _run_one(push: Push) -> dict[str, Any]:
-    return episode_row(simulate(_WORKER["planner"], push, gait=_WORKER["gait"]))
-
-
-def run_grid(
-    planner_factory: Callable[[], Planner],
-    csv_path: str | Path,
-    grid: PushGrid = PAPER_GRID,
-    gait: GaitParams | None = None,
-    jobs: int = 1,
-    progress: bool = True,
-) -> list[dict[str, str]]:
-    """Run every push of ``grid`` not yet in ``csv_path`` for the planner; return its rows.
-
-    ``planner_factory`` makes a fresh planner (in each worker process when ``jobs > 1``, so it
-    must then be picklable, e.g. a class or a ``functools.partial``). Rows are appended and
-    flushed one by one; rerunning after an interruption only runs the missing pushes.
-    """
-    from tqdm import tqdm
-
-    path = Path(csv_path)
-    name = planner_factory().name
-    done = {_key(r["planner"], r["force"], r["direction"], r["phase"]) for r in read_rows(path)}
-    todo = [p for p in grid.cases() if _key(name, p.force, p.direction, p.phase) not in done]
-    path.parent.mkdir(parents=True, exist_ok=True)
-    new_file = not path.exists()
-    with path.open("a", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=CSV_FIELDS)
-        if new_file:
-            writer.writeheader()
-        bar = tqdm(total=len(todo), desc=f"push grid ({name})", disable=not progress)
-        rows: Iterable[dict[str, Any]]
-        if jobs > 1 and todo:
-            pool = ProcessPoolExecutor(jobs, initializer=_init_worker,
-                                       initargs=(planner_factory, gait))
-            rows = pool.map(_run_one, todo, chunksize=4)
-        else:
-            pool = None
-            _init_worker(planner_factory, gait)
-            rows = map(_run_one, todo)
-        try:
-            for row in rows:
-                writer.writerow(row)
-                fh.flush()
-                bar.update()
-        finally:
-            bar.close()
-            if pool is not None:
-                pool.shutdown(cancel_futures=True)
-    return [r for r in read_rows(path) if r["planner"] == name]
+        "recovered": int(ep.recovered), "outcome": rom_outcome(ep.recovered, ep.reason),
+        "reason": ep.reason, "t_end": float(ep.t[-1]) if len(ep.t) else 0.0,
+        "steps": int(ep.step[-1]) + 1 if len(ep.step) else 0, "first_inside": ep.first_inside,
+        "rho_judged": min(rhos) if rhos else None, "min_reach_margin": ep.min_reach_margin,
+        "n_solves": ep.n_solves, **solve_stats(ep.solve_times), "fallbacks": ep.fallbacks,
+        "sim_time": float(ep.t[-1]) if len(ep.t) else 0.0,
+        "wall_time": time.perf_counter() - tic, "snapshot": 0,
+    }  # fmt: skip
 
 
 def max_recovered(rows: Iterable[dict[str, str]]) -> dict[tuple[float, float], float]:

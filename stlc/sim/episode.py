@@ -23,17 +23,23 @@ Outcome of an episode (:class:`Outcome`), the first of these to happen:
   the recovery test of the ROM loop, applied to the measured robot.
 
 Otherwise ``ok`` (walked the whole duration) or ``recovered``. A pushed episode stops as soon as
-the verdict is known when ``stop_when_decided`` is set (the push sweeps).
+the verdict is known when ``stop_when_decided`` is set (the push sweeps). The verdict is
+:func:`stlc.loco.romsim.recovery_verdict`, the ROM loop's.
 
-:func:`run_batch` runs many episodes (optionally in worker processes); an episode that raises
-anything becomes an ``error`` outcome and the batch goes on.
+The loop (:class:`_Loop`) is in parts: the push (:class:`_Push`), the failure checks
+(:class:`_Checks`), the step records with their keyframes and the verdict (:class:`_Steps`) and
+the log (:class:`_Log`). :func:`walk_to_push` walks a pushed configuration up to the pushed
+step once and returns a :class:`~stlc.sim.snapshot.Snapshot`, from which :func:`run_episode`
+starts every push of those settings (the same episode, bit for bit). Sweeps over many
+episodes are :mod:`stlc.sweep`'s.
 """
 
 from __future__ import annotations
 
+import copy
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import mujoco
@@ -44,11 +50,14 @@ from stlc.loco.push import Push
 from stlc.loco.reference import GaitReference
 from stlc.loco.riemannian import RiemannianBox
 from stlc.loco.rom import GaitParams, Stance
+from stlc.loco.romsim import JUDGED_STEPS, recovery_verdict
 from stlc.sim.cassie import PAIRS, SIDES
 from stlc.sim.estimator import Estimator, RomEstimate, StepClock
 from stlc.sim.ik import IKError
 from stlc.sim.planners import PLANNERS
 from stlc.sim.scene import Scene
+from stlc.sim.snapshot import Snapshot, capture, get_state, is_object, restore, set_state
+from stlc.sim.snapshot import snapshot_key as _snapshot_key
 from stlc.sim.wbc import WholeBodyController
 
 #: Time (s) a pushed episode needs after ``push_after`` to reach its verdict: up to two steps
@@ -169,6 +178,9 @@ class EpisodeResult:
     push_time: float | None = None
     sim_time: float = 0.0
     wall_time: float = 0.0
+    solve_times: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """Wall time (s) of each planner call that returned a new reference."""
+    from_snapshot: bool = False
 
     @property
     def rtf(self) -> float:
@@ -264,165 +276,286 @@ def make_planner(config: EpisodeConfig, gait: GaitParams):
     return PLANNERS[config.controller](gait, (config.speed, 0.0))
 
 
+class _Push:
+    """The push: from phase ``push.phase`` of the first left-stance step that begins after
+    ``push_after`` seconds, for ``push.duration``, in the pelvis heading's frame."""
+
+    def __init__(self, scene: Scene, config: EpisodeConfig) -> None:
+        self.scene, self.config, self.push = scene, config, config.push
+        self.step: int | None = None  #: index of the pushed step, once the push began
+        self.t = math.nan  #: when it began
+        self.on = False
+        self.force = np.zeros(2)
+
+    def waiting_in(self, est: RomEstimate) -> bool:
+        """``est`` lies in the step to be pushed, before the push."""
+        return (self.push is not None and self.step is None and est.stance is Stance.LEFT
+                and est.t_touchdown >= self.config.push_after)  # fmt: skip
+
+    def update(self, est: RomEstimate, step: int) -> None:
+        """Start or end the push force for the tick of ``est`` (``step``: the current step)."""
+        if self.waiting_in(est) and est.phase >= self.push.phase:
+            self.step, self.t, self.on = step, est.t, True
+            self.force = self.push.vector(est.pelvis_yaw)
+            self.scene.set_pelvis_force(self.force)
+        if self.on and est.t >= self.t + self.push.duration:
+            self.on, self.force = False, np.zeros(2)
+            self.scene.set_pelvis_force(self.force)
+
+
+class _Steps:
+    """The step records with their keyframes (sagittal apex p_com,x = 0) and, for pushed
+    episodes, the keyframes' rho_riem in the nominal gait's region."""
+
+    def __init__(self, config: EpisodeConfig, gait: GaitParams, origin: np.ndarray,
+                 t0: float) -> None:  # fmt: skip
+        self.config = config
+        self.box = RiemannianBox.of(gait) if config.push is not None else None
+        self.records = [StepRecord(0, Stance.LEFT, t0, origin)]
+        self._prev_x = math.nan
+
+    def begin(self, est: RomEstimate) -> None:
+        """A touchdown: close the current step, open the next."""
+        self.records[-1].t_end = est.t
+        self.records.append(StepRecord(len(self.records), est.stance, est.t, est.origin.copy()))
+        self._prev_x = math.nan  # a step that starts with the CoM ahead has no keyframe
+
+    def observe(self, est: RomEstimate) -> None:
+        """Record the keyframe of the current step when the CoM passes over the foot."""
+        last = self.records[-1]
+        if last.keyframe is None and self._prev_x < 0.0 <= est.p_com[0]:
+            last.keyframe = est.x
+            if self.box is not None:
+                last.rho = float(self.box.rho(est.x, est.stance))
+        self._prev_x = est.p_com[0]
+
+    def verdict(self, push_step: int | None, t: float, final: bool = False) -> Outcome | None:
+        """The recovery verdict once the keyframes it needs exist (None: not yet decided):
+        :func:`stlc.loco.romsim.recovery_verdict` on the steps ``recovery_steps`` and
+        ``recovery_steps + 1`` after the pushed one."""
+        config = self.config
+        if config.push is None:
+            return None
+        if push_step is None:
+            if not final:
+                return None
+            return Outcome("not-steady", "not-steady: the episode ended before the push", t)
+        first = push_step + config.recovery_steps
+        ended = [s for s in self.records[first : first + JUDGED_STEPS] if not math.isnan(s.t_end)]
+        rhos = [None if s.keyframe is None else s.rho for s in ended]
+        recovered, reason = recovery_verdict(rhos, config.recovery_steps, JUDGED_STEPS)
+        if recovered is False:
+            return Outcome("not-steady", f"not-steady: {reason}", t)
+        if recovered is None:
+            if not final:
+                return None
+            return Outcome("not-steady", "not-steady: the episode ended before the verdict", t)
+        if config.stop_when_decided or final:
+            return Outcome("recovered", f"recovered from {config.push}", t)
+        return None
+
+
+class _Log:
+    """The episode log (:data:`LOG_COLUMNS`) and the logged qpos."""
+
+    def __init__(self) -> None:
+        self.rows: list[list[float]] = []
+        self.qpos: list[np.ndarray] = []
+
+    def add(self, row: list[float], qpos: np.ndarray) -> None:
+        self.rows.append(row)
+        self.qpos.append(qpos.copy())
+
+    def store(self, result: EpisodeResult) -> None:
+        rows = self.rows
+        result.log = {c: np.array([r[k] for r in rows]) for k, c in enumerate(LOG_COLUMNS)}
+        result.qpos = np.array(self.qpos)
+
+
+class _Loop:
+    """One episode in progress: the scene, the planner, the controller and everything the loop
+    carries from tick to tick (what a :class:`~stlc.sim.snapshot.Snapshot` saves)."""
+
+    #: The loop's attributes a snapshot captures (the clock first: it is saved as it was
+    #: before the tick's estimate).
+    STATE = ("clock", "estimator", "wbc", "planner", "steps", "log", "ref", "solve_times")
+
+    def __init__(self, config: EpisodeConfig, planner=None, scene: Scene | None = None,
+                 hook: Callable[[Scene, RomEstimate], None] | None = None) -> None:  # fmt: skip
+        self.config, self.hook = config, hook
+        self.scene = scene = Scene() if scene is None else scene
+        d = scene.data
+        gait = config.gait(scene.robot.mass)
+        scene.reset_on_gait(gait, Stance.LEFT)  # raises IKError
+        self.planner = make_planner(config, gait) if planner is None else planner
+        self.clock = StepClock(Stance.LEFT, float(d.time), gait.T_nom)
+        self.estimator = Estimator(scene, self.clock)
+        self.wbc = WholeBodyController(scene)
+        self.checks = _Checks(scene, config)
+        self.push = _Push(scene, config)
+        self.steps = _Steps(config, gait, scene.robot.foot_point(d, "left"), float(d.time))
+        self.log = _Log()
+        self.ref: GaitReference | None = None
+        self.solve_times: list[float] = []
+        self.tick = 0
+        self.n = round(config.duration / scene.model.opt.timestep)
+
+    # --- snapshots --------------------------------------------------------------------------
+
+    def snapshot(self, clock_state: dict) -> Snapshot:
+        """The loop's state now, at the start of tick ``self.tick`` (``clock_state``: the
+        clock's capture from before this tick's estimate)."""
+        seen = {id(self.clock)}
+        parts = {"clock": clock_state}
+        for name in self.STATE[1:]:
+            value = getattr(self, name)
+            parts[name] = capture(value, seen) if is_object(value) else copy.deepcopy(value)
+        return Snapshot(key=_snapshot_key(self.config), tick=self.tick,
+                        mj_state=get_state(self.scene.model, self.scene.data), parts=parts)
+
+    def restore(self, snapshot: Snapshot) -> None:
+        """Continue from a snapshot of the same settings."""
+        if snapshot.key != _snapshot_key(self.config):
+            raise DataError("the snapshot was made for other settings (controller, speed, config "
+                            "or code version) than this episode's")  # fmt: skip
+        set_state(self.scene.model, self.scene.data, snapshot.mj_state)
+        for name, value in snapshot.parts.items():
+            if name in self.STATE and is_object(getattr(self, name)):
+                restore(getattr(self, name), value)
+            else:
+                setattr(self, name, copy.deepcopy(value))
+        self.tick = snapshot.tick
+
+    # --- the loop ---------------------------------------------------------------------------
+
+    def run(self, bar=None, walk_to_push: bool = False) -> Outcome | Snapshot | None:
+        """Run ticks until an outcome (returned), the end of the episode (None) or, with
+        ``walk_to_push``, the start of the step to be pushed (its :class:`Snapshot`)."""
+        m, d, config = self.scene.model, self.scene.data, self.config
+        for i in range(self.tick, self.n):
+            self.tick = i
+            clock_state = capture(self.clock) if walk_to_push else None
+            mujoco.mj_step1(m, d)
+            est = self.estimator.estimate()
+            if walk_to_push and self.push.waiting_in(est):
+                return self.snapshot(clock_state)
+            if est.switched:
+                self.steps.begin(est)
+                outcome = self.steps.verdict(self.push.step, est.t)
+                if outcome is not None:
+                    return outcome
+            self.steps.observe(est)
+            current = len(self.steps.records) - 1
+            self.push.update(est, current)
+            if self.ref is None or est.switched or i % config.plan_every == 0:
+                tic = time.perf_counter()
+                ref = self.planner.plan(est)
+                if ref is not self.ref:  # a kept reference is no solve
+                    self.solve_times.append(time.perf_counter() - tic)
+                self.ref = ref
+                self.clock.duration = max(ref.touchdown_time - self.clock.t_touchdown, 1e-3)
+            tau = self.wbc.torques(est, self.ref)
+            if self.hook is not None:
+                self.hook(self.scene, est)
+            mujoco.mj_step2(m, d)
+            outcome = self._check(i)
+            if outcome is not None:
+                return outcome
+            if i % config.log_every == 0:
+                self.log.add(_row(est, self.ref, self.push.force, self.wbc, tau, current), d.qpos)
+                if bar is not None and i % 1000 == 0:
+                    bar.update(round(float(d.time), 3) - bar.n)
+        self.tick = self.n
+        return None
+
+    def _check(self, i: int) -> Outcome | None:
+        """The failure checks after a physics step (fall and NaN every tick, self-collision
+        and joint limits every ``check_every``)."""
+        d, checks = self.scene.data, self.checks
+        contacts = self.estimator.observe_contacts()
+        if checks.diverged(full=i % self.config.check_every == 0):
+            return Outcome("nan", f"nan: the simulation diverged at t = {d.time:.3f} s",
+                           float(d.time))  # fmt: skip
+        failure = checks.fall(contacts.fall_contact)
+        if failure is None and i % self.config.check_every == 0:
+            failure = checks.self_collision() or checks.joint_limit()
+        if failure is not None:
+            return Outcome(failure.split(":")[0], failure, float(d.time))
+        return None
+
+    def result(self, outcome: Outcome | None, wall_time: float) -> EpisodeResult:
+        """The episode's result once the loop stopped (``outcome`` None: it ran to the end)."""
+        t = float(self.scene.data.time)
+        if outcome is None:
+            self.steps.records[-1].t_end = t
+            outcome = self.steps.verdict(self.push.step, t, final=True)
+        result = EpisodeResult(self.config, outcome or Outcome("ok", "walked", t))
+        result.steps, result.push_step = self.steps.records, self.push.step
+        result.push_time = None if self.push.step is None else self.push.t
+        result.sim_time, result.wall_time = t, wall_time
+        result.solve_times = np.array(self.solve_times)
+        self.log.store(result)
+        return result
+
+
 def run_episode(
     config: EpisodeConfig,
     planner=None,
     scene: Scene | None = None,
     hook: Callable[[Scene, RomEstimate], None] | None = None,
     progress: bool = False,
+    snapshot: Snapshot | None = None,
 ) -> EpisodeResult:
     """Run one episode and return its verdict and log (never raises for a failure of the robot
     or of the controller: those are outcomes).
 
     ``planner`` (an object with ``plan(RomEstimate) -> GaitReference``) defaults to
     ``config.controller``; ``hook(scene, estimate)`` runs every tick before the physics step
-    (tests inject faults with it).
+    (tests inject faults with it). ``snapshot`` (from :func:`walk_to_push` for the same
+    settings) starts the episode where the snapshot was taken instead of walking there; the
+    result is the same, the walk's log included, and ``wall_time`` counts only this run.
     """
-    scene = Scene() if scene is None else scene
-    m, d = scene.model, scene.data
-    gait = config.gait(scene.robot.mass)
-    result = EpisodeResult(config, Outcome("ok", "walked", 0.0))
+    tic = time.perf_counter()
     try:
-        scene.reset_on_gait(gait, Stance.LEFT)
+        loop = _Loop(config, planner, scene, hook)
     except IKError as err:
-        result.outcome = Outcome("ik", f"ik: initial pose: {err}", 0.0)
-        return result
-    planner = make_planner(config, gait) if planner is None else planner
-    box = RiemannianBox.of(gait) if config.push is not None else None
-    clock = StepClock(Stance.LEFT, float(d.time), gait.T_nom)
-    estimator = Estimator(scene, clock)
-    wbc = WholeBodyController(scene)
-    checks = _Checks(scene, config)
-    origin0 = scene.robot.foot_point(d, "left")
-    steps = [StepRecord(0, Stance.LEFT, float(d.time), origin0)]
-    rows: list[list[float]] = []
-    qpos: list[np.ndarray] = []
-    push = config.push
-    push_step: int | None = None
-    push_on = False
-    push_t = math.nan
-    force = np.zeros(2)
-    ref: GaitReference | None = None
-    prev_x = math.nan
-    n = round(config.duration / m.opt.timestep)
+        return EpisodeResult(config, Outcome("ik", f"ik: initial pose: {err}", 0.0))
+    if snapshot is not None:
+        loop.restore(snapshot)
     bar = None
     if progress:
         from tqdm import tqdm
 
         bar = tqdm(total=round(config.duration, 3), unit="sim s", leave=False, mininterval=0.5)
-    outcome: Outcome | None = None
-    tic = time.perf_counter()
     try:
-        for i in range(n):
-            mujoco.mj_step1(m, d)
-            est = estimator.estimate()
-            if est.switched:
-                steps[-1].t_end = est.t
-                steps.append(StepRecord(len(steps), est.stance, est.t, est.origin.copy()))
-                prev_x = math.nan  # a step that starts with the CoM ahead has no keyframe
-                outcome = _verdict(config, steps, push_step, box, est.t)
-                if outcome is not None:
-                    break
-            if steps[-1].keyframe is None and prev_x < 0.0 <= est.p_com[0]:
-                steps[-1].keyframe = est.x
-                if box is not None:
-                    steps[-1].rho = float(box.rho(est.x, est.stance))
-            prev_x = est.p_com[0]
-            # the push
-            if (
-                push is not None
-                and push_step is None
-                and est.stance is Stance.LEFT
-                and est.t_touchdown >= config.push_after
-                and est.phase >= push.phase
-            ):
-                push_step, push_t, push_on = len(steps) - 1, est.t, True
-                force = push.vector(est.pelvis_yaw)
-                scene.set_pelvis_force(force)
-            if push_on and est.t >= push_t + push.duration:
-                push_on, force = False, np.zeros(2)
-                scene.set_pelvis_force(force)
-            if ref is None or est.switched or i % config.plan_every == 0:
-                ref = planner.plan(est)
-                clock.duration = max(ref.touchdown_time - clock.t_touchdown, 1e-3)
-            tau = wbc.torques(est, ref)
-            if hook is not None:
-                hook(scene, est)
-            mujoco.mj_step2(m, d)
-            contacts = estimator.observe_contacts()
-            if checks.diverged(full=i % config.check_every == 0):
-                outcome = Outcome(
-                    "nan", f"nan: the simulation diverged at t = {d.time:.3f} s", float(d.time)
-                )
-                break
-            failure = checks.fall(contacts.fall_contact)
-            if failure is None and i % config.check_every == 0:
-                failure = checks.self_collision() or checks.joint_limit()
-            if failure is not None:
-                outcome = Outcome(failure.split(":")[0], failure, float(d.time))
-                break
-            if i % config.log_every == 0:
-                rows.append(_row(est, ref, force, wbc, tau, len(steps) - 1))
-                qpos.append(d.qpos.copy())
-                if bar is not None and i % 1000 == 0:
-                    bar.update(round(float(d.time), 3) - bar.n)
+        outcome = loop.run(bar)
     except IKError as err:
-        outcome = Outcome("ik", str(err), float(d.time))
+        outcome = Outcome("ik", str(err), float(loop.scene.data.time))
     finally:
         if bar is not None:
             bar.close()
-    result.wall_time = time.perf_counter() - tic
-    result.sim_time = float(d.time)
-    if outcome is None:
-        steps[-1].t_end = float(d.time)
-        outcome = _verdict(config, steps, push_step, box, float(d.time), final=True)
-    result.outcome = outcome or Outcome("ok", "walked", float(d.time))
-    result.steps, result.push_step = steps, push_step
-    result.push_time = None if push_step is None else push_t
-    result.log = {c: np.array([r[k] for r in rows]) for k, c in enumerate(LOG_COLUMNS)}
-    result.qpos = np.array(qpos)
+    result = loop.result(outcome, time.perf_counter() - tic)
+    result.from_snapshot = snapshot is not None
     return result
 
 
-def _verdict(
-    config: EpisodeConfig,
-    steps: list[StepRecord],
-    push_step: int | None,
-    box: RiemannianBox | None,
-    t: float,
-    final: bool = False,
-) -> Outcome | None:
-    """The recovery verdict once the keyframes it needs exist (None: not yet decided)."""
+def walk_to_push(config: EpisodeConfig, scene: Scene | None = None) -> Snapshot:
+    """Walk a pushed configuration's unpushed gait up to the step to be pushed and return the
+    loop's state there (see :mod:`stlc.sim.snapshot`). Raises :class:`DataError` if the
+    walk fails or ends before that step (no pushed episode of these settings could start)."""
     if config.push is None:
-        return None
-    if push_step is None:
-        if not final:
-            return None
-        return Outcome("not-steady", "not-steady: the episode ended before the push", t)
-    first = push_step + config.recovery_steps
-    judged = [s for s in steps[first : first + 2] if not math.isnan(s.t_end)]
-    if len(judged) < 2 and not final:
-        return None
-    for s in judged:
-        if s.keyframe is None:
-            return Outcome(
-                "not-steady",
-                f"not-steady: step {s.index - push_step} after the push has no keyframe (the CoM "
-                "never passed over the stance foot)",
-                t,
-            )
-        if not s.rho > 0:
-            return Outcome(
-                "not-steady",
-                f"not-steady: keyframe of step {s.index - push_step} after the push is outside "
-                f"the Riemannian region (rho = {s.rho:.2f})",
-                t,
-            )
-    if len(judged) < 2:
-        return Outcome("not-steady", "not-steady: the episode ended before the verdict", t)
-    if config.stop_when_decided or final:
-        return Outcome("recovered", f"recovered from {config.push}", t)
-    return None
+        raise DataError("walk_to_push needs a pushed configuration")
+    tic = time.perf_counter()
+    try:
+        loop = _Loop(config, scene=scene)
+        out = loop.run(walk_to_push=True)
+    except IKError as err:
+        raise DataError(f"the walk to the pushed step failed: {err}") from None
+    if not isinstance(out, Snapshot):
+        why = "it ended" if out is None else out.reason
+        raise DataError(f"the walk to the pushed step did not get there: {why}")
+    out.walk_time = time.perf_counter() - tic
+    return out
 
 
 def _row(
@@ -437,28 +570,3 @@ def _row(
         *com, *est.origin, *est.pelvis_pos, *_rpy(est.pelvis_rot),
         est.foot_force[SIDES[0]], est.foot_force[SIDES[1]], *force, wbc.ik_error, *tau,
     ]  # fmt: skip
-
-
-def _run_one(config: EpisodeConfig) -> EpisodeResult:
-    try:
-        return run_episode(config)
-    except Exception as err:  # a batch never dies because one episode failed
-        return EpisodeResult(config, Outcome("error", f"error: {type(err).__name__}: {err}", 0.0))
-
-
-def run_batch(
-    configs: Sequence[EpisodeConfig], workers: int = 1, progress: bool = True
-) -> list[EpisodeResult]:
-    """Run episodes (in ``workers`` processes when > 1); results in the order of ``configs``.
-    An episode that raises becomes an ``error`` outcome; the others are unaffected."""
-    from tqdm import tqdm
-
-    configs = list(configs)
-    if workers <= 1:
-        it = map(_run_one, configs)
-        return list(tqdm(it, total=len(configs), disable=not progress, unit="episode"))
-    import multiprocessing as mp
-
-    with mp.get_context("spawn").Pool(workers) as pool:
-        it = pool.imap(_run_one, configs)
-        return list(tqdm(it, total=len(configs), disable=not progress, unit="episode"))

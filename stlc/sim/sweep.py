@@ -1,94 +1,129 @@
-"""Push sweeps on the MuJoCo closed loop: the paper's grid (Sec. V-B) over episodes.
+"""Push sweeps on the MuJoCo closed loop: the ``mujoco`` loop of :mod:`stlc.sweep`.
 
-The grid is :class:`stlc.loco.push.PushGrid` (``PAPER_GRID``: 80-400 N in 9 steps, 12
-directions, 4 phases of a left-stance step, 0.1 s each), the same the ROM loop uses. Every
-episode is one row of a CSV file written as it finishes, so an interrupted sweep resumes where
-it stopped (rows already present are not re-run). The rows carry the ROM loop's columns
-(``planner``, ``force``, ``direction``, ``phase``, ``recovered``), so that
-:func:`stlc.loco.romsim.max_recovered` and :func:`stlc.loco.plots.plot_push_grid` summarise
-either loop, and plot them side by side.
+A spec's options are the :class:`~stlc.sim.episode.EpisodeConfig` fields other than the
+controller, the speed, the push and the criterion (:func:`specs` fills them all in, so the
+row key holds every setting). Before the episodes run, :func:`prepare` gets one
+:class:`~stlc.sim.snapshot.Snapshot` per distinct walk (controller, speed, settings, code
+version) from the cache directory, or walks it -- on the executor, one walk per worker -- and
+saves it there; each pushed episode then starts from its snapshot (:func:`run_spec`), which
+gives the same episode as walking in (:mod:`stlc.sim.snapshot`). The grid is
+:class:`stlc.loco.push.PushGrid` (``PAPER_GRID``: the paper's 432 pushes), the same the ROM loop
+uses.
 """
 
 from __future__ import annotations
 
-import csv
-import os
-from collections.abc import Sequence
-from dataclasses import replace
+import dataclasses
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
 
 from stlc.errors import DataError
-from stlc.loco.push import PushGrid
-from stlc.loco.romsim import max_recovered
-from stlc.sim.episode import EpisodeConfig, EpisodeResult, run_batch
+from stlc.loco.push import Push, PushGrid
+from stlc.sim import snapshot as snap
+from stlc.sim.episode import (
+    PUSH_VERDICT_TIME,
+    EpisodeConfig,
+    EpisodeResult,
+    run_episode,
+    walk_to_push,
+)
+from stlc.sweep.spec import EpisodeSpec, grid_specs
+from stlc.sweep.table import solve_stats
 
-FIELDS = (
-    "planner", "speed", "force", "direction", "phase", "recovered", "outcome", "reason",
-    "t_end", "steps", "distance", "rtf",
-)  # fmt: skip
+#: EpisodeConfig fields with their own columns in a spec.
+_OWN = ("controller", "speed", "push", "recovery_steps")
 
 
-def grid(base: EpisodeConfig, pushes: PushGrid) -> list[EpisodeConfig]:
-    """One pushed episode per push of the grid, from ``base`` (its speed and controller),
-    stopping as soon as the verdict is known."""
-    return [replace(base, push=p, stop_when_decided=True) for p in pushes.cases()]
+def sweep_config(base: EpisodeConfig) -> EpisodeConfig:
+    """The settings of a sweep's episodes: ``base``, ending at the verdict."""
+    return dataclasses.replace(base, duration=base.push_after + PUSH_VERDICT_TIME,
+                               stop_when_decided=True, push=None)  # fmt: skip
 
 
-def row(result: EpisodeResult) -> dict[str, object]:
-    """The CSV row of a pushed episode (planner name ``mujoco-<controller>``)."""
-    s = result.summary()
+def specs(base: EpisodeConfig, pushes: PushGrid | Iterable[Push]) -> list[EpisodeSpec]:
+    """One spec per push, with the settings of ``base`` (its controller, speed, criterion and
+    every other field; see :func:`sweep_config`)."""
+    cfg = sweep_config(base)
+    options = {k: v for k, v in dataclasses.asdict(cfg).items() if k not in _OWN}
+    return grid_specs("mujoco", cfg.controller, cfg.speed, pushes, cfg.recovery_steps, options)
+
+
+def config(spec: EpisodeSpec) -> EpisodeConfig:
+    """The episode of a spec (a :class:`DataError` for settings EpisodeConfig refuses)."""
+    names = {f.name for f in dataclasses.fields(EpisodeConfig)}
+    unknown = sorted(set(spec.options) - names)
+    if unknown or set(spec.options) & set(_OWN):
+        raise DataError(f"MuJoCo sweep options must be EpisodeConfig fields other than "
+                        f"{', '.join(_OWN)}; got {', '.join(unknown or sorted(spec.options))}")
+    return EpisodeConfig(controller=spec.controller, speed=spec.speed, push=spec.push,
+                         recovery_steps=spec.recover_by, **spec.options)  # fmt: skip
+
+
+def _walk(cfg: EpisodeConfig, shared: Any = None) -> snap.Snapshot:
+    return walk_to_push(cfg, scene=_scene())
+
+
+def prepare(specs: Sequence[EpisodeSpec], executor: Any, cache: str | Path,
+            snapshots: bool = True, progress: bool = True) -> dict[str, snap.Snapshot]:  # fmt: skip
+    """Check the specs and return the snapshots they start from, by key: from the cache
+    directory, or walked on the executor and saved there. {} without ``snapshots``."""
+    configs = [config(s) for s in specs]
+    if not snapshots or not configs:
+        return {}
+    walks: dict[str, EpisodeConfig] = {}
+    for cfg in configs:
+        walks.setdefault(snap.snapshot_key(cfg), cfg)
+    found = {k: snap.load(snap.cache_path(cache, c), k) for k, c in walks.items()}
+    missing = [k for k, s in found.items() if s is None]
+    if missing:
+        if progress:
+            print(f"walking {len(missing)} snapshot(s) into {cache}", flush=True)
+        for i, s in executor.map(_walk, [walks[k] for k in missing]):
+            snap.save(s, snap.cache_path(cache, walks[missing[i]]))
+            found[missing[i]] = s
+    return found
+
+
+_SCENE: dict[str, Any] = {}
+
+
+def _scene():
+    """This process's scene (one per worker: building the model costs ~0.1 s)."""
+    if "scene" not in _SCENE:
+        from stlc.sim.scene import Scene
+
+        _SCENE["scene"] = Scene()
+    return _SCENE["scene"]
+
+
+def run_spec(spec: EpisodeSpec, snapshots: dict[str, snap.Snapshot] | None) -> dict[str, Any]:
+    """Run one pushed episode (from its snapshot when there is one); its result columns."""
+    cfg = config(spec)
+    start = (snapshots or {}).get(snap.snapshot_key(cfg))
+    return result_columns(run_episode(cfg, scene=_scene(), snapshot=start))
+
+
+def result_columns(result: EpisodeResult) -> dict[str, Any]:
+    """The result columns (:data:`stlc.sweep.table.RESULTS`) of a pushed episode."""
+    r = result
+    rhos, inside = [], []
+    if r.push_step is not None:
+        first = r.push_step + r.config.recovery_steps
+        rhos = [s.rho for s in r.steps[first : first + 2] if s.keyframe is not None]
+        inside = [s.index - r.push_step for s in r.steps[r.push_step + 1 :] if s.rho > 0]
+    times = r.solve_times
     return {
-        "planner": f"mujoco-{result.config.controller}",
-        "recovered": int(result.outcome.kind == "recovered"),
-        **{k: s[k] for k in FIELDS if k in s},
+        "recovered": int(r.outcome.kind == "recovered"),
+        "outcome": r.outcome.kind,
+        "reason": r.outcome.reason,
+        "t_end": r.outcome.t,
+        "steps": len(r.steps),
+        "first_inside": inside[0] if inside else None,
+        "rho_judged": min(rhos) if rhos else None,
+        "n_solves": len(times),
+        **solve_stats(times),
+        "sim_time": r.sim_time,
+        "wall_time": r.wall_time,
+        "snapshot": int(r.from_snapshot),
     }
-
-
-def _key(r) -> tuple[str, float, float, float]:
-    return (str(r["planner"]), round(float(r["force"]), 6), round(float(r["direction"]), 6),
-            round(float(r["phase"]), 6))  # fmt: skip
-
-
-def _push_fields(c: EpisodeConfig) -> dict[str, object]:
-    p = c.push
-    return {"planner": f"mujoco-{c.controller}", "force": p.force, "direction": p.direction,
-            "phase": p.phase}  # fmt: skip
-
-
-def read_rows(path: str) -> list[dict[str, str]]:
-    """Rows of a sweep CSV (empty if the file does not exist)."""
-    if not os.path.exists(path):
-        return []
-    with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))
-    if rows and set(FIELDS) - set(rows[0]):
-        raise DataError(f"{path} is not a push-sweep CSV (columns {', '.join(FIELDS)} expected)")
-    return rows
-
-
-def run_sweep(
-    configs: Sequence[EpisodeConfig], path: str, workers: int = 1, progress: bool = True
-) -> list[dict[str, str]]:
-    """Run the episodes not yet in the CSV at ``path``, appending a row per episode."""
-    done = {_key(r) for r in read_rows(path)}
-    todo = [c for c in configs if _key(_push_fields(c)) not in done]
-    new = not os.path.exists(path)
-    with open(path, "a", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=FIELDS, extrasaction="ignore")
-        if new:
-            writer.writeheader()
-        chunk = max(1, workers) * 4  # rows reach the file while the sweep runs
-        for i in range(0, len(todo), chunk):
-            for res in run_batch(todo[i : i + chunk], workers=workers, progress=progress):
-                writer.writerow(row(res))
-            f.flush()
-    return read_rows(path)
-
-
-def table(rows: Sequence[dict[str, str]]) -> str:
-    """Text table of the largest recovered force: directions across, phases down."""
-    best = max_recovered(rows)
-    dirs = sorted({a for _, a in best})
-    lines = ["phase " + " ".join(f"{a:>5g}" for a in dirs)]
-    for phase in sorted({p for p, _ in best}):
-        lines.append(f"{phase:5g} " + " ".join(f"{best[(phase, a)]:5.0f}" for a in dirs))
-    return "\n".join(lines)
