@@ -15,7 +15,7 @@ from collections.abc import Sequence
 
 from stlc.errors import StlcError
 
-COMMANDS = ["check", "eval", "compile", "plan", "sim", "collision"]
+COMMANDS = ["check", "eval", "compile", "plan", "sim", "collision", "report"]
 
 
 def build_parser() -> argparse.ArgumentParser:

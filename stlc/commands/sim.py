@@ -2,25 +2,49 @@
 
 One episode (``--duration``, ``--speed``, optional ``--push F@DEG:PHASE``) writes its log, step
 table, summary and plots into ``--out``; ``--sweep`` instead runs the paper's push grid (forces x
-directions at the given phases) into ``sweep.csv`` (resumable) and a polar plot.
-Exit status: 0 if the robot walked (or recovered), 1 if it fell or did not recover.
+directions at the given phases) through :mod:`stlc.sweep` into ``sweep.csv`` (resumable; each
+pushed episode starts from a snapshot of the walk, ``--walk-in`` to walk every time) on
+``--workers`` local processes or Dask (``--dask``, ``--scheduler``), and writes the report
+(``sweep.png``, ``sweep.md``) of ``stlc report``.
+Exit status: 0 if the robot walked (or recovered) or the sweep ran, 1 if it fell or did not
+recover; 2 for a usage error.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import sys
 
 HELP = "walk Cassie in MuJoCo (a planner + the whole-body controller), optionally pushed"
 
+#: The paper's grid (stlc.loco.push.PAPER_GRID), as the sweep options' defaults.
+_FORCES = "80,120,160,200,240,280,320,360,400"
+_DIRECTIONS = "0,30,60,90,120,150,180,210,240,270,300,330"
+_PHASES = "0.5"
 
-def _floats(text: str) -> list[float]:
-    from stlc.errors import DataError
+
+def _floats(text: str) -> tuple[float, ...]:
+    """A comma-separated list of numbers (argparse type: a bad one is a usage error)."""
+    import math
 
     try:
-        return [float(x) for x in text.split(",") if x.strip()]
+        values = tuple(float(x) for x in text.split(","))
     except ValueError:
-        raise DataError(f"expected comma-separated numbers, got {text!r}") from None
+        values = ()
+    if not values or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"expected comma-separated finite numbers, got {text!r}")
+    return values
+
+
+def _workers(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"expected a number of workers >= 1, got {text!r}")
+    return n
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -46,17 +70,35 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="rendered frames to write (default: 4; 0 for none)")  # fmt: skip
     p.add_argument("--sweep", action="store_true",
                    help="run the push grid instead of one episode (needs --speed > 0)")  # fmt: skip
-    p.add_argument("--forces", default="80,120,160,200,240,280,320,360,400", metavar="LIST",
-                   help="sweep forces in N (default: the paper's 80..400)")  # fmt: skip
-    p.add_argument("--directions", default="0,30,60,90,120,150,180,210,240,270,300,330",
-                   metavar="LIST", help="sweep directions, degrees (default: 0..330)")  # fmt: skip
-    p.add_argument("--phases", default="0.5", metavar="LIST",
-                   help="sweep phases of the left-stance step (default: 0.5)")  # fmt: skip
-    p.add_argument("--workers", type=int, default=1, metavar="N",
-                   help="worker processes for --sweep (default: 1)")  # fmt: skip
+    p.add_argument("--forces", type=_floats, metavar="LIST",
+                   help=f"sweep forces in N (default: the paper's {_FORCES})")  # fmt: skip
+    p.add_argument("--directions", type=_floats, metavar="LIST",
+                   help=f"sweep directions, degrees (default: {_DIRECTIONS})")  # fmt: skip
+    p.add_argument("--phases", type=_floats, metavar="LIST",
+                   help=f"sweep phases of the left-stance step (default: {_PHASES})")  # fmt: skip
+    p.add_argument("--workers", type=_workers, metavar="N",
+                   help="worker processes for --sweep (default: the core count)")  # fmt: skip
+    p.add_argument("--dask", action="store_true",
+                   help="run --sweep on a Dask LocalCluster of --workers processes (needs "
+                        "pip install 'stlc[cluster]')")  # fmt: skip
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run --sweep on a running Dask cluster, e.g. tcp://host:8786")  # fmt: skip
+    p.add_argument("--walk-in", action="store_true",
+                   help="--sweep: walk every pushed episode in from the start instead of "
+                        "starting it from a snapshot of the walk (the same results)")  # fmt: skip
+
+
+def _usage(message: str) -> int:
+    print(f"stlc sim: error: {message}", file=sys.stderr)
+    return 2
 
 
 def run(args: argparse.Namespace) -> int:
+    if not args.sweep:
+        given = [f"--{n.replace('_', '-')}" for n in ("forces", "directions", "phases", "workers",
+                 "dask", "scheduler", "walk_in") if getattr(args, n) not in (None, False)]
+        if given:
+            return _usage(f"{', '.join(given)} only apply to --sweep")
     # offscreen rendering for the snapshots: EGL unless the user chose a GL backend
     if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
         os.environ["MUJOCO_GL"] = "egl"
@@ -88,17 +130,24 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _sweep(args: argparse.Namespace, base) -> int:
-    from stlc.loco.plots import plot_push_grid
     from stlc.loco.push import PushGrid
-    from stlc.sim.sweep import grid, run_sweep, table
+    from stlc.sim.sweep import specs
+    from stlc.sweep import report
+    from stlc.sweep.executors import default_workers, make_executor
+    from stlc.sweep.runner import run_sweep
 
-    pushes = PushGrid(tuple(_floats(args.forces)), tuple(_floats(args.directions)),
-                      tuple(_floats(args.phases)))  # fmt: skip
+    pushes = PushGrid(args.forces or _floats(_FORCES), args.directions or _floats(_DIRECTIONS),
+                      args.phases or _floats(_PHASES))  # fmt: skip
+    grid = specs(base, pushes)  # checks the settings before anything runs
     path = os.path.join(args.out, "sweep.csv")
-    rows = run_sweep(grid(base, pushes), path, workers=args.workers)
+    executor = make_executor(args.workers or default_workers(), args.dask, args.scheduler)
+    try:
+        summary = run_sweep(grid, path, executor, snapshots=not args.walk_in)
+    finally:
+        executor.close()
     title = f"MuJoCo {args.controller}: largest recovered push (N)"
-    plot_push_grid(rows, os.path.join(args.out, "sweep.png"), title)
-    print(f"largest recovered force (N) per direction (deg), {args.controller}:")
-    print(table(rows))
-    print(f"wrote {path} and sweep.png")
+    png, md = report.write(summary.rows, args.out, stem="sweep", title=title)
+    print(report.max_force_table(summary.rows))
+    print(summary.line())
+    print(f"wrote {path}, {png.name} and {md.name}")
     return 0

@@ -20,7 +20,7 @@ from typing import Any
 
 from stlc.sweep.executors import InProcess
 from stlc.sweep.spec import LOOPS, EpisodeSpec
-from stlc.sweep.table import Table, fmt, key_of
+from stlc.sweep.table import RESULTS, Table, fmt, key_of
 
 
 @dataclass
@@ -52,7 +52,7 @@ def run_task(spec: EpisodeSpec, shared: Any) -> dict[str, str]:
         results = {"recovered": 0, "outcome": "error",
                    "reason": f"error: {type(err).__name__}: {err}",
                    "wall_time": time.perf_counter() - tic}  # fmt: skip
-    return {**spec.key_fields(), **{c: fmt(v) for c, v in results.items()}}
+    return {**spec.key_fields(), **{c: fmt(results.get(c)) for c in RESULTS}}
 
 
 def _counts(rows: Iterable[dict[str, str]]) -> dict[str, str]:

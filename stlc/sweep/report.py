@@ -1,0 +1,136 @@
+"""What a results table says: polar plots per phase, the largest recovered force, counts, and
+solve times (``stlc report``; ``stlc sim --sweep`` and ``bench/rom_push_grid.py`` end with it).
+
+Curves and columns are per controller: labelled by the controller's name when the table holds
+one loop, by ``loop controller`` when it mixes the ROM and MuJoCo loops, with the criterion
+added when it holds more than one (``recover_by``). The largest recovered force of a direction
+and phase is the paper's "maximum allowable force": the largest F such that every grid force up
+to F recovered (:func:`stlc.loco.romsim.max_recovered`; 0 when the smallest fails).
+
+Solve times, where the rows have them: the median over the episodes of each episode's median
+solve, the 90th percentile of the episodes' 90th percentiles, the largest solve, and the mean
+(total time over total solves).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from stlc.loco.romsim import max_recovered
+
+
+def labels(rows: Sequence[dict[str, str]]) -> list[str]:
+    """The curve label of each row (see the module docstring)."""
+    loops = {r["loop"] for r in rows}
+    criteria = {r["recover_by"] for r in rows}
+    out = []
+    for r in rows:
+        name = r["controller"] if len(loops) == 1 else f"{r['loop']} {r['controller']}"
+        if len(criteria) > 1:
+            name += f" ({r['recover_by']} steps)"
+        out.append(name)
+    return out
+
+
+def by_label(rows: Sequence[dict[str, str]]) -> dict[str, list[dict[str, str]]]:
+    """Rows grouped by curve label (sorted by label)."""
+    groups: dict[str, list[dict[str, str]]] = {}
+    for label, r in zip(labels(rows), rows, strict=True):
+        groups.setdefault(label, []).append(r)
+    return dict(sorted(groups.items()))
+
+
+def plot(rows: Sequence[dict[str, str]], png: str | Path, title: str = "") -> Path:
+    """The polar plot (Fig. 6 style): one panel per phase, every controller overlaid."""
+    from stlc.loco.plots import plot_push_grid
+
+    curves = [{**r, "planner": label} for label, r in zip(labels(rows), rows, strict=True)]
+    return plot_push_grid(curves, png, title)
+
+
+def max_force_table(rows: Sequence[dict[str, str]]) -> str:
+    """Markdown: the largest recovered force (N) per direction (columns) and phase (rows),
+    one block of rows per controller."""
+    dirs = sorted({float(r["direction"]) for r in rows})
+    lines = ["| controller | phase | " + " | ".join(f"{d:g}" for d in dirs) + " |",
+             "| --- | --- |" + " ---: |" * len(dirs)]  # fmt: skip
+    for label, group in by_label(rows).items():
+        best = max_recovered(group)
+        for phase in sorted({p for p, _ in best}):
+            cells = [f"{best[(phase, d)]:g}" if (phase, d) in best else "" for d in dirs]
+            lines.append(f"| {label} | {phase:.0%} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def counts_table(rows: Sequence[dict[str, str]]) -> str:
+    """Markdown: rows, recovered pushes (and the ratio to the first controller) and the
+    outcomes per controller."""
+    groups = by_label(rows)
+    base = None
+    lines = ["| controller | episodes | recovered | ratio | outcomes |",
+             "| --- | ---: | ---: | ---: | --- |"]  # fmt: skip
+    for label, group in groups.items():
+        ok = sum(r["recovered"] == "1" for r in group)
+        base = ok if base is None else base
+        outcomes: dict[str, int] = {}
+        for r in group:
+            outcomes[r["outcome"]] = outcomes.get(r["outcome"], 0) + 1
+        words = ", ".join(f"{k} {v}" for k, v in sorted(outcomes.items(), key=lambda kv: -kv[1]))
+        ratio = f"{ok / base:.2f}" if base else "-"
+        lines.append(f"| {label} | {len(group)} | {ok} | {ratio} | {words} |")
+    return "\n".join(lines)
+
+
+def _floats(rows: Sequence[dict[str, str]], column: str) -> np.ndarray:
+    return np.array([float(r[column]) for r in rows if r.get(column, "") != ""])
+
+
+def solve_table(rows: Sequence[dict[str, str]]) -> str | None:
+    """Markdown: solve-time statistics per controller (ms), None when no row has them."""
+    lines = ["| controller | solves | mean (ms) | median (ms) | p90 (ms) | max (ms) |",
+             "| --- | ---: | ---: | ---: | ---: | ---: |"]  # fmt: skip
+    any_times = False
+    for label, group in by_label(rows).items():
+        med, p90, top = (_floats(group, c) for c in ("solve_median", "solve_p90", "solve_max"))
+        n, total = _floats(group, "n_solves"), _floats(group, "solve_total")
+        if n.sum() == 0 or total.size == 0:
+            continue
+        any_times = True
+        cells = [f"{n.sum():.0f}", f"{1e3 * total.sum() / n.sum():.2f}"]
+        cells += [f"{1e3 * np.median(med):.2f}" if med.size else "-",
+                  f"{1e3 * np.percentile(p90, 90):.2f}" if p90.size else "-",
+                  f"{1e3 * top.max():.2f}" if top.size else "-"]  # fmt: skip
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) if any_times else None
+
+
+def markdown(rows: Sequence[dict[str, str]], title: str = "Push recovery") -> str:
+    """The whole report as Markdown."""
+    parts = [f"# {title}", "", "## Recovered pushes", "", counts_table(rows), "",
+             "## Largest recovered force (N)", "",
+             "Per direction (deg, counter-clockwise from forward; 90 = the robot's left) and "
+             "phase of the left-stance step: the largest F such that every grid force up to F "
+             "recovered.", "", max_force_table(rows)]  # fmt: skip
+    solves = solve_table(rows)
+    if solves is not None:
+        parts += ["", "## Solve times", "", "Medians are over the episodes' median solves, "
+                  "p90 over their 90th percentiles.", "", solves]  # fmt: skip
+    return "\n".join(parts) + "\n"
+
+
+def write(rows: Sequence[dict[str, str]], out: str | Path, stem: str = "report",
+          title: str = "") -> tuple[Path, Path]:  # fmt: skip
+    """``<stem>.png`` (the polar plot) and ``<stem>.md`` (the tables) in directory ``out``."""
+    from stlc.errors import DataError
+
+    if not rows:
+        raise DataError("the results table has no rows")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    png = plot(rows, out / f"{stem}.png", title)
+    md = out / f"{stem}.md"
+    md.write_text(markdown(rows, title or "Push recovery"))
+    return png, md
