@@ -1,10 +1,11 @@
 """ROM push recovery over the paper's grid (Sec. V-B, Fig. 6 on the ROM).
 
 Runs each chosen planner over the 432 pushes (9 magnitudes 80-400 N x 12 directions x 4 phases
-of a left-stance step, 0.1 s on 32 kg) in the closed ROM loop of ``stlc.loco.romsim``, appends
-to a resumable CSV, writes the polar plot, and prints per planner how many pushes recovered
-(and the ratio to the first planner of the run) and the largest recovered force per direction
-and phase.
+of a left-stance step, 0.1 s on 32 kg) in the closed ROM loop of ``stlc.loco.romsim``, through
+the sweep runner (``stlc.sweep``: a resumable table, ``--workers`` local processes or Dask),
+prints per planner how many pushes recovered (and the ratio to the first planner of the run)
+and the largest recovered force per direction and phase, and writes the report of
+``stlc report`` (``rom_push_grid.png``, ``rom_push_grid.md``).
 
     python bench/rom_push_grid.py --planner alip --planner smooth-mpc --out out/rom_push
 
@@ -14,55 +15,52 @@ and phase.
 from __future__ import annotations
 
 import argparse
-import time
-from functools import partial
+import sys
 from pathlib import Path
 
-from stlc.loco.alip import AlipPlanner
-from stlc.loco.mpc import StlMpc
-from stlc.loco.plots import plot_push_grid
-from stlc.loco.push import PAPER_GRID
-from stlc.loco.romsim import max_recovered, run_grid
-
-#: Planner name -> picklable factory (its ``name`` is the CSV's planner column).
-PLANNERS = {
-    "alip": AlipPlanner,
-    "smooth-mpc": partial(StlMpc, backend="smooth"),
-    "mip-mpc": partial(StlMpc, backend="mip"),
-}
+from stlc.errors import StlcError
+from stlc.loco.push import PAPER_GRID, PushGrid
+from stlc.loco.romsim import ROM_PLANNERS, specs
+from stlc.sweep import report
+from stlc.sweep.executors import default_workers, make_executor
+from stlc.sweep.runner import run_sweep
 
 
-def main() -> None:
+def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--planner", action="append", choices=sorted(PLANNERS),
+    ap.add_argument("--planner", action="append", choices=sorted(ROM_PLANNERS),
                     help="planner(s) to run (repeatable; default: all)")
     ap.add_argument("--out", type=Path, default=Path("out/rom_push"), help="output directory")
-    ap.add_argument("--jobs", type=int, default=1, help="worker processes")
+    ap.add_argument("--workers", type=int, default=default_workers(),
+                    help="worker processes (default: the core count)")
+    ap.add_argument("--dask", action="store_true", help="on a Dask LocalCluster")
+    ap.add_argument("--scheduler", help="on the Dask scheduler at this address")
+    ap.add_argument("--phases", type=lambda s: tuple(float(x) for x in s.split(",")),
+                    default=PAPER_GRID.phases, help="phases of the grid (default: the paper's)")
     args = ap.parse_args()
-    names = args.planner or sorted(PLANNERS)
-    csv_path = args.out / "rom_push_grid.csv"
-    results = {}
-    for name in names:
-        start = time.perf_counter()
-        rows = run_grid(PLANNERS[name], csv_path, jobs=args.jobs)
-        n_ok = sum(r["recovered"] == "1" for r in rows)
-        results[name] = (rows, n_ok)
-        print(f"{name}: {n_ok}/{len(PAPER_GRID)} pushes recovered "
-              f"({len(rows)} in the CSV; this run {time.perf_counter() - start:.1f} s)")
-    base = results[names[0]][1]
-    for name, (rows, n_ok) in results.items():
-        ratio = n_ok / base if base else float("nan")
-        print(f"\n{name}: recovered {n_ok} (x{ratio:.2f} vs {names[0]}); largest recovered "
-              "force (N) by direction (deg, CCW from forward):")
-        best = max_recovered(rows)
-        print("phase  " + " ".join(f"{d:>5g}" for d in PAPER_GRID.directions))
-        for phase in PAPER_GRID.phases:
-            print(f"{phase:5.0%}  " + " ".join(f"{best.get((phase, d), 0):5.0f}"
-                                              for d in PAPER_GRID.directions))
-    png = plot_push_grid([r for rows, _ in results.values() for r in rows],
-                         args.out / "rom_push_grid.png")
-    print(f"\nwrote {csv_path} and {png}")
+    names = args.planner or sorted(ROM_PLANNERS)
+    grid = PushGrid(PAPER_GRID.forces, PAPER_GRID.directions, args.phases)
+    path = args.out / "rom_push_grid.csv"
+    executor = make_executor(args.workers, args.dask, args.scheduler)
+    try:
+        summary = run_sweep([s for name in names for s in specs(name, grid)], path, executor)
+    finally:
+        executor.close()
+    print(report.counts_table(summary.rows))
+    print()
+    print(report.max_force_table(summary.rows))
+    png, md = report.write(summary.rows, args.out, stem="rom_push_grid")
+    print(summary.line())
+    print(f"wrote {path}, {png} and {md}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        sys.exit(main())
+    except StlcError as err:
+        print(err, file=sys.stderr)
+        sys.exit(1)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        sys.exit(130)

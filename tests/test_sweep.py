@@ -1,0 +1,298 @@
+"""The sweep runner (stlc.sweep) on the ROM loop with ALIP (fast): keys, resume, the durable
+table and its repair, the executors, errors, interruption and kills.
+
+The MuJoCo loop's part (snapshot starts) is tests/test_sim_snapshot.py."""
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from stlc.errors import DataError
+from stlc.loco import romsim
+from stlc.loco.alip import AlipPlanner
+from stlc.loco.push import Push, PushGrid
+from stlc.sweep import report
+from stlc.sweep.executors import Dask, InProcess, Processes
+from stlc.sweep.runner import run_sweep
+from stlc.sweep.spec import KEY, EpisodeSpec
+from stlc.sweep.table import COLUMNS, TIMING, Table, convert, read_table
+
+REPO = Path(__file__).resolve().parents[1]
+GRID12 = PushGrid(forces=(80.0, 240.0, 400.0), directions=(0.0, 90.0), phases=(0.0, 0.5))
+SMALL = PushGrid(forces=(80.0, 400.0), directions=(0.0, 270.0), phases=(0.5,))
+
+
+def _results(rows):
+    """Rows without their wall-clock columns, by key."""
+    return {tuple(r[k] for k in KEY): {k: v for k, v in r.items() if k not in TIMING}
+            for r in rows}
+
+
+def _lines(path):
+    return Path(path).read_text().splitlines()
+
+
+def test_a_row_is_the_rom_loops_own_episode(tmp_path):
+    specs = romsim.specs("alip", SMALL)
+    summary = run_sweep(specs, tmp_path / "t.csv", progress=False)
+    assert (summary.done, summary.skipped, summary.failed) == (4, 0, 0)
+    assert [r["force"] for r in summary.rows] == ["80.0", "400.0", "80.0", "400.0"]
+    for spec, row in zip(specs, summary.rows, strict=True):
+        ep = romsim.simulate(AlipPlanner(), spec.push)  # the same episode, run directly
+        assert row["recovered"] == str(int(ep.recovered)) and row["reason"] == ep.reason
+        assert int(row["n_solves"]) == ep.n_solves == len(ep.solve_times)
+        assert float(row["solve_max"]) >= float(row["solve_p90"]) >= float(row["solve_median"])
+    with open(tmp_path / "t.csv") as f:
+        assert tuple(next(csv.reader(f))) == COLUMNS
+    # pandas reads the table; one row per episode
+    df = pd.read_csv(tmp_path / "t.csv")
+    assert list(df.columns) == list(COLUMNS) and len(df) == 4
+    assert set(df["options"]) == {'{"steps_after":3}'}
+
+
+def test_rerun_skips_finished_rows_and_every_setting_is_in_the_key(tmp_path):
+    path = tmp_path / "t.csv"
+    specs = romsim.specs("alip", SMALL)
+    first = run_sweep(specs[:3], path, progress=False)
+    again = run_sweep(specs, path, progress=False)
+    assert (first.done, again.done, again.skipped) == (3, 1, 3)
+    assert len(_lines(path)) == 1 + 4
+    # another speed, criterion or option runs its own rows, never the 0.3 m/s ones
+    for other in (romsim.specs("alip", SMALL, speed=0.4),
+                  romsim.specs("alip", SMALL, recover_by=3),
+                  romsim.specs("alip", SMALL, n_steps=3)):
+        s = run_sweep(other, path, progress=False)
+        assert (s.done, s.skipped) == (4, 0)
+        assert {r["speed"] for r in s.rows} == {repr(other[0].speed)}
+    assert len(_lines(path)) == 1 + 16
+    rows = read_table(path)
+    assert len({tuple(r[k] for k in KEY) for r in rows}) == 16
+    # the 0.4 m/s rows really walked at 0.4 (a different episode from the 0.3 ones)
+    fast = [r for r in rows if r["speed"] == "0.4"]
+    slow = [r for r in rows if r["speed"] == "0.3" and r["options"] == '{"steps_after":3}'
+            and r["recover_by"] == "2"]
+    assert [r["min_reach_margin"] for r in fast] != [r["min_reach_margin"] for r in slow]
+
+
+def test_the_same_rows_on_every_executor(tmp_path):
+    """Acceptance 3: a 12-push grid in-process, on 2 local processes and on a Dask
+    LocalCluster of 2 workers gives the same rows (all but the wall-clock columns)."""
+    specs = romsim.specs("alip", GRID12)
+    got = {}
+    for name, make in (("serial", InProcess), ("processes", lambda: Processes(2)),
+                       ("dask", lambda: Dask(2))):
+        ex = make()
+        try:
+            got[name] = run_sweep(specs, tmp_path / f"{name}.csv", ex, progress=False)
+        finally:
+            ex.close()
+        assert got[name].done == 12 and got[name].failed == 0
+    assert _results(got["serial"].rows) == _results(got["processes"].rows)
+    assert _results(got["serial"].rows) == _results(got["dask"].rows)
+    assert len(_results(got["serial"].rows)) == 12
+
+
+def test_an_episode_that_raises_is_an_error_row_and_the_sweep_goes_on(tmp_path, monkeypatch):
+    real = romsim.simulate
+
+    def flaky(planner, push, **kw):
+        if push.force == 400.0 and push.direction == 0.0:
+            raise RuntimeError("boom")
+        return real(planner, push, **kw)
+
+    monkeypatch.setattr(romsim, "simulate", flaky)
+    s = run_sweep(romsim.specs("alip", SMALL), tmp_path / "t.csv", progress=False)
+    assert (s.done, s.failed) == (4, 1)
+    bad = [r for r in s.rows if r["outcome"] == "error"]
+    assert len(bad) == 1 and bad[0]["reason"] == "error: RuntimeError: boom"
+    assert bad[0]["recovered"] == "0"
+
+
+def test_bad_specs_fail_before_any_episode(tmp_path):
+    path = tmp_path / "t.csv"
+    with pytest.raises(DataError, match="unknown ROM planner"):
+        run_sweep(romsim.specs("nope", SMALL), path, progress=False)
+    with pytest.raises(DataError, match="recover_by <= steps_after"):
+        run_sweep(romsim.specs("alip", SMALL, recover_by=4), path, progress=False)
+    with pytest.raises(DataError, match="unknown loop"):
+        EpisodeSpec("moon", "alip", 0.3, Push(80, 0, 0.5))
+    with pytest.raises(DataError, match="JSON"):
+        EpisodeSpec("rom", "alip", 0.3, Push(80, 0, 0.5), options={"x": float("nan")})
+    assert read_table(path) == []  # the header only
+
+
+def test_a_truncated_last_row_is_cut_off_and_its_episode_runs_again(tmp_path):
+    path = tmp_path / "t.csv"
+    specs = romsim.specs("alip", SMALL)
+    run_sweep(specs[:3], path, progress=False)
+    full = path.read_bytes()
+    last = full.rstrip(b"\n").rfind(b"\n") + 1
+    for cut in (last + 5, last + full[last:].find(b'"') + 3, len(full) - 1):  # inside quotes too
+        path.write_bytes(full[:cut])  # a kill in the middle of writing the third row
+        assert len(read_table(path)) == 2  # readers ignore the partial line
+        s = run_sweep(specs, path, progress=False)
+        assert (s.done, s.skipped) == (2, 2)  # the cut row and the fourth
+        lines = _lines(path)
+        assert len(lines) == 5 and lines[:3] == full.decode().splitlines()[:3]
+        rows = read_table(path)
+        assert len(rows) == 4 and len({tuple(r[k] for k in KEY) for r in rows}) == 4
+        path.write_bytes(full)
+    path.write_bytes(full[:10])  # a kill while the header was written
+    s = run_sweep(specs, path, progress=False)
+    assert s.done == 4 and tuple(_lines(path)[0].split(",")) == COLUMNS
+
+
+def test_a_table_that_is_not_a_sweep_table_is_a_one_line_error(tmp_path):
+    bad = tmp_path / "bad.csv"
+    bad.write_bytes(b"loop,controller\n\xff\xfe\x00rom,alip\n")
+    for call in (lambda: read_table(bad), lambda: Table(bad)):
+        with pytest.raises(DataError, match=r"not UTF-8 text \(byte 16\)"):
+            call()
+    other = tmp_path / "other.csv"
+    other.write_text("a,b\n1,2\n")
+    with pytest.raises(DataError, match="not a sweep table"):
+        read_table(other)
+    legacy = REPO / "docs/figures/rom_push_grid.csv"
+    if "planner" in legacy.read_text().splitlines()[0]:  # the old columns: readable, not appendable
+        with pytest.raises(DataError, match="columns of an older sweep table"):
+            Table(legacy)
+
+
+def test_the_old_tables_convert(tmp_path):
+    rom = tmp_path / "rom.csv"
+    rom.write_text("planner,force,direction,phase,recovered,reason,first_inside,rho_step2,"
+                   "rho_last,min_reach_margin,n_solves,solve_time,fallbacks\n"
+                   "alip,80,0,0.5,1,recovered,2,1.0000,0.9000,0.3080,50,0.0202,0\n"
+                   "alip,120,90,0.5,0,reach: far,,,,-0.0100,20,0.0100,0\n")
+    sim = tmp_path / "sim.csv"
+    sim.write_text("planner,speed,force,direction,phase,recovered,outcome,reason,t_end,steps,"
+                   "distance,rtf\nmujoco-alip,0.3,80.0,0.0,0.5,1,recovered,recovered from "
+                   "80@0:0.5,4.0085,11,1.22,0.33\n")
+    a, b = read_table(rom), read_table(sim, recover_by=3)
+    assert [r["outcome"] for r in a] == ["recovered", "reach"]
+    assert a[0]["rho_judged"] == "0.9" and a[0]["solve_total"] == "0.0202"
+    assert a[0]["options"] == '{"steps_after":3}' and a[0]["speed"] == "0.3"
+    assert (b[0]["loop"], b[0]["controller"], b[0]["recover_by"]) == ("mujoco", "alip", "3")
+    assert convert(rom, tmp_path / "new.csv") == 2
+    assert read_table(tmp_path / "new.csv") == a
+
+
+def test_report_of_the_committed_rom_grid(tmp_path):
+    """The ROM results of docs/figures/rom_push_mpc.csv: counts as docs/locomotion-mpc.md
+    states them, the table from max_recovered, the polar plot."""
+    rows = read_table(REPO / "docs/figures/rom_push_mpc.csv")
+    png, md = report.write(rows, tmp_path)
+    text = md.read_text()
+    for line in ("| alip | 432 | 177 | 1.00 |", "| mip-mpc | 432 | 184 | 1.04 |",
+                 "| smooth-mpc | 432 | 301 | 1.70 |"):
+        assert line in text
+    alip = [r for r in rows if r["controller"] == "alip"]
+    best = romsim.max_recovered(alip)
+    row50 = " | ".join(f"{best[(0.5, d)]:g}" for d in range(0, 360, 30))
+    assert f"| alip | 50% | {row50} |" in text
+    assert "## Solve times" in text and png.stat().st_size > 30_000
+
+
+def _run_bench(out, *args, **kw):
+    cmd = [sys.executable, str(REPO / "bench/rom_push_grid.py"), "--planner", "alip",
+           "--out", str(out), *args]
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    return subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            start_new_session=True, **kw)
+
+
+def _wait_rows(path, n, proc, timeout=120.0):
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        if path.exists() and len(path.read_bytes().splitlines()) > n:
+            return
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.05)
+    raise AssertionError("the sweep wrote no rows")
+
+
+@pytest.fixture(scope="module")
+def row_s50(tmp_path_factory):
+    """The s = 0.5 row of the paper's grid for ALIP, run uninterrupted."""
+    grid = PushGrid(romsim.PAPER_GRID.forces, romsim.PAPER_GRID.directions, (0.5,))
+    path = tmp_path_factory.mktemp("fresh") / "t.csv"
+    return run_sweep(romsim.specs("alip", grid), path, progress=False).rows
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_killed_sweep_keeps_every_finished_row_once(tmp_path, seed, row_s50):
+    """Acceptance 4: SIGKILL at a random moment, rerun: every row written before the kill is
+    kept, unchanged and once; the rest is run; the table parses."""
+    rng = np.random.default_rng(seed)
+    path = tmp_path / "rom_push_grid.csv"
+    proc = _run_bench(tmp_path, "--phases", "0.5", "--workers", "1")
+    _wait_rows(path, 1, proc)
+    time.sleep(float(rng.uniform(0.0, 1.5)))
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    before = path.read_bytes()
+    complete = before[: before.rfind(b"\n") + 1].decode().splitlines()
+    rerun = _run_bench(tmp_path, "--phases", "0.5", "--workers", "1")
+    _, err = rerun.communicate(timeout=600)
+    assert rerun.returncode == 0, err.decode()
+    lines = _lines(path)
+    assert lines[: len(complete)] == complete  # nothing before the kill changed
+    rows = read_table(path)
+    keys = [tuple(r[k] for k in KEY) for r in rows]
+    assert len(lines) == 1 + 108 and len(set(keys)) == 108
+    assert _results(rows) == _results(row_s50)
+
+
+def test_ctrl_c_keeps_every_finished_row(tmp_path):
+    path = tmp_path / "rom_push_grid.csv"
+    proc = _run_bench(tmp_path, "--phases", "0.5", "--workers", "2")
+    _wait_rows(path, 3, proc)
+    os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C sends: the whole process group
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err.decode()
+    assert "interrupted" in err.decode()
+    rows = read_table(path)
+    text = path.read_text()
+    assert text.endswith("\n") and len(rows) == len(text.splitlines()) - 1 >= 3
+    rerun = _run_bench(tmp_path, "--phases", "0.5", "--workers", "2")
+    out, err = rerun.communicate(timeout=600)
+    assert rerun.returncode == 0 and f"{len(rows)} skipped" in out.decode()
+    assert len(read_table(path)) == 108
+
+
+def test_workers_that_cannot_start_are_an_error_at_once(tmp_path):
+    """A program read from standard input cannot be re-imported by spawned workers."""
+    script = textwrap.dedent(f"""
+        from stlc.loco import romsim
+        from stlc.loco.push import PushGrid
+        from stlc.sweep import run_sweep
+        from stlc.sweep.executors import Processes
+        run_sweep(romsim.specs("alip", PushGrid((80.0,), (0.0, 90.0), (0.5,))),
+                  {str(tmp_path / "t.csv")!r}, Processes(2), progress=False)
+    """)
+    t0 = time.monotonic()
+    proc = subprocess.run([sys.executable, "-"], input=script, capture_output=True, text=True,
+                          timeout=120, env={**os.environ, "PYTHONPATH": str(REPO)})
+    assert proc.returncode != 0 and time.monotonic() - t0 < 60
+    assert "worker processes died" in proc.stderr and "standard input" in proc.stderr
+
+
+def test_one_progress_bar_over_the_whole_grid(tmp_path, capsys):
+    specs = romsim.specs("alip", GRID12)
+    run_sweep(specs[:5], tmp_path / "t.csv")
+    capsys.readouterr()
+    run_sweep(specs, tmp_path / "t.csv")
+    err = capsys.readouterr().err
+    counts = {m.split("|")[-1].strip().split()[0] for m in err.replace("\r", "\n").splitlines()
+              if "/12" in m}
+    assert counts >= {"5/12", "12/12"} and "alip=" in err
+    assert all(c.endswith("/12") for c in counts)  # never a bar of a chunk
