@@ -1,8 +1,6 @@
 """The closed ROM loop: the unperturbed gait, the pushed flow against an ODE solver, the
-recovery test, planner failures, and the resumable push-grid runner."""
+recovery test, planner failures, and the push grid as a sweep."""
 
-import csv
-import functools
 from dataclasses import replace
 
 import numpy as np
@@ -15,7 +13,8 @@ from stlc.loco.plots import plot_episode, plot_push_grid
 from stlc.loco.push import Push, PushGrid
 from stlc.loco.riemannian import RiemannianBox
 from stlc.loco.rom import GaitParams, NominalGait
-from stlc.loco.romsim import max_recovered, read_rows, run_grid, simulate
+from stlc.loco.romsim import max_recovered, simulate, specs
+from stlc.sweep.runner import run_sweep
 
 GAIT = GaitParams()
 NOM = NominalGait.of(GAIT)
@@ -109,22 +108,18 @@ def test_planner_failures_end_or_flag_the_episode():
         simulate(AlipPlanner(GAIT), recover_by=4, steps_after=3)
 
 
-def test_grid_runner_resumes_and_summarises(tmp_path):
-    csv_path = tmp_path / "grid.csv"
+def test_the_grid_through_the_sweep_runner_and_its_plot(tmp_path):
+    """The ROM loop as stlc.sweep's ``rom`` loop: a spec's row is simulate()'s episode (the
+    runner itself: tests/test_sweep.py)."""
     small = PushGrid(forces=(80.0, 400.0), directions=(0.0, 270.0), phases=(0.5,))
-    first = run_grid(AlipPlanner, csv_path, PushGrid((80.0,), (0.0, 270.0), (0.5,)),
-                     progress=False)
-    assert len(first) == 2
-    rows = run_grid(functools.partial(AlipPlanner, GAIT), csv_path, small, jobs=2,
-                    progress=False)
-    assert len(rows) == 4 and len(read_rows(csv_path)) == 4  # nothing ran twice
-    fresh = run_grid(AlipPlanner, tmp_path / "fresh.csv", small, progress=False)
-    key = sorted((r["force"], r["direction"], r["recovered"], r["reason"]) for r in rows)
-    assert key == sorted((r["force"], r["direction"], r["recovered"], r["reason"])
-                         for r in fresh)
-    with csv_path.open() as fh:
-        assert next(csv.reader(fh))[0] == "planner"
-    png = plot_push_grid(rows, tmp_path / "grid.png")
+    summary = run_sweep(specs("alip", small), tmp_path / "grid.csv", progress=False)
+    for row in summary.rows:
+        ep = simulate(AlipPlanner(GAIT), Push(float(row["force"]), float(row["direction"]), 0.5))
+        assert row["recovered"] == str(int(ep.recovered)) and row["reason"] == ep.reason
+        assert float(row["min_reach_margin"]) == pytest.approx(ep.min_reach_margin, rel=1e-5)
+    assert [r["recovered"] for r in summary.rows] == ["1", "1", "1", "0"]  # 400 N forward too
+    png = plot_push_grid([{**r, "planner": r["controller"]} for r in summary.rows],
+                         tmp_path / "grid.png")
     assert png.stat().st_size > 10_000
 
 
@@ -138,7 +133,3 @@ def test_max_recovered_is_the_monotone_threshold():
 def test_episode_plot(tmp_path):
     ep = simulate(AlipPlanner(GAIT), Push.parse("150@270:0.25"))
     assert plot_episode(ep, tmp_path / "ep.png").stat().st_size > 10_000
-    other = tmp_path / "other.csv"
-    other.write_text("a,b\n1,2\n")
-    with pytest.raises(DataError, match="not a push-grid CSV"):
-        read_rows(other)

@@ -31,3 +31,33 @@ def test_bad_input_is_one_line_and_status_1(tmp_path, capsys):
     assert "needs forward walking" in capsys.readouterr().err
     assert main(["sim", "--controller", "mpc", "--out", str(tmp_path)]) == 1
     assert "unknown controller 'mpc'" in capsys.readouterr().err
+
+
+def test_sweep_options_are_usage_errors(tmp_path, capsys):
+    for argv in (["--sweep", "--speed", "0.3", "--workers", "0"],
+                 ["--sweep", "--speed", "0.3", "--forces", ""],
+                 ["--sweep", "--speed", "0.3", "--phases", "0.5,x"]):
+        try:
+            main(["sim", *argv, "--out", str(tmp_path)])
+        except SystemExit as stop:
+            assert stop.code == 2, argv
+        else:
+            raise AssertionError(f"{argv} was accepted")
+        assert "error: argument" in capsys.readouterr().err
+    for flag in (["--forces", "80"], ["--workers", "2"], ["--dask"], ["--walk-in"]):
+        assert main(["sim", *flag, "--out", str(tmp_path)]) == 2
+        assert f"{flag[0]} only apply to --sweep" in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())  # nothing ran
+
+
+def test_report_of_a_results_table(tmp_path, capsys):
+    from pathlib import Path
+
+    table = Path(__file__).resolve().parents[1] / "docs/figures/rom_push_mpc.csv"
+    assert main(["report", str(table), "--out", str(tmp_path)]) == 0
+    printed = capsys.readouterr().out
+    assert "| smooth-mpc | 432 | 301 | 1.70 |" in printed
+    assert (tmp_path / "report.png").stat().st_size > 30_000
+    assert (tmp_path / "report.md").read_text() in printed
+    assert main(["report", str(tmp_path / "nowhere")]) == 1
+    assert "no such results table" in capsys.readouterr().err

@@ -11,9 +11,8 @@ import pytest
 from stlc.errors import DataError
 from stlc.loco.push import Push
 from stlc.loco.rom import GaitParams
-from stlc.sim import episode
 from stlc.sim.alip import AlipPlanner
-from stlc.sim.episode import EpisodeConfig, _Checks, run_batch, run_episode
+from stlc.sim.episode import EpisodeConfig, _Checks, run_episode
 from stlc.sim.scene import Scene
 
 
@@ -115,21 +114,6 @@ def test_an_unreachable_swing_target_is_an_ik_outcome():
     assert r.outcome.kind == "ik"
     assert "out of the" in r.outcome.reason and "reach" in r.outcome.reason
     assert r.outcome.t == pytest.approx(0.3, abs=0.01)
-
-
-def test_a_batch_survives_an_episode_that_raises(monkeypatch):
-    real = episode.run_episode
-
-    def flaky(config, **kw):
-        if config.duration == 0.2:
-            raise RuntimeError("boom")
-        return real(config, **kw)
-
-    monkeypatch.setattr(episode, "run_episode", flaky)
-    results = run_batch([EpisodeConfig(duration=0.3), EpisodeConfig(duration=0.2)],
-                        progress=False)  # fmt: skip
-    assert [r.outcome.kind for r in results] == ["ok", "error"]
-    assert results[1].outcome.reason == "error: RuntimeError: boom"
 
 
 def test_failure_checks_name_what_happened():

@@ -161,10 +161,11 @@ def test_a_table_that_is_not_a_sweep_table_is_a_one_line_error(tmp_path):
     other.write_text("a,b\n1,2\n")
     with pytest.raises(DataError, match="not a sweep table"):
         read_table(other)
-    legacy = REPO / "docs/figures/rom_push_grid.csv"
-    if "planner" in legacy.read_text().splitlines()[0]:  # the old columns: readable, not appendable
-        with pytest.raises(DataError, match="columns of an older sweep table"):
-            Table(legacy)
+    legacy = tmp_path / "legacy.csv"  # the old columns: readable, not appendable
+    legacy.write_text("planner,speed,force,direction,phase,recovered,outcome,reason,t_end,steps,"
+                      "distance,rtf\n")
+    with pytest.raises(DataError, match="columns of an older sweep table"):
+        Table(legacy)
 
 
 def test_the_old_tables_convert(tmp_path):
