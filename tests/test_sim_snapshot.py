@@ -42,9 +42,9 @@ def _config(controller, push, push_after):
 
 
 def test_an_alip_episode_from_its_snapshot_is_the_walked_in_one(tmp_path):
-    """Two pushes (one recovered, one not) through the sweep runner from a snapshot, and the
-    same episodes walked in."""
-    pushes = [Push(100.0, 270.0, 0.5), Push(240.0, 90.0, 0.0)]
+    """Two pushes (one recovered, one not) through the sweep runner from a snapshot (walked for
+    the first), and the same episodes walked in."""
+    pushes = [Push(240.0, 90.0, 0.0), Push(100.0, 270.0, 0.5)]
     base = _config("alip", None, 0.8)
     specs = sim_sweep.specs(base, pushes)
     summary = run_sweep(specs, tmp_path / "sweep.csv", progress=False)
@@ -63,7 +63,8 @@ def test_an_alip_episode_from_its_snapshot_is_the_walked_in_one(tmp_path):
             assert row[col] == str(expected[col]), col
         assert float(row["t_end"]) == pytest.approx(expected["t_end"], abs=1e-4)
         kinds.append(walked.outcome.kind)
-    assert kinds[0] == "recovered" and kinds[1] != "recovered"
+    assert kinds[1] == "recovered" and kinds[0] != "recovered"
+    assert summary.rows[1]["reason"] == "recovered from 100@270:0.5"  # its own push
     # a snapshot of other settings is refused, not silently used
     other = dataclasses.replace(sim_sweep.config(specs[0]), plan_every=20)
     with pytest.raises(DataError, match="other settings"):

@@ -91,10 +91,12 @@ class _Objects(dict):
 
 def _resource_types() -> tuple[type, ...]:
     from stlc.formula import Formula
+    from stlc.sim.episode import EpisodeConfig
     from stlc.sim.ik import CassieIK
     from stlc.sim.scene import Scene
 
-    return (Scene, CassieIK, Formula, mujoco.MjModel, mujoco.MjData, types.ModuleType, type)
+    return (EpisodeConfig, Scene, CassieIK, Formula, mujoco.MjModel, mujoco.MjData,
+            types.ModuleType, type)
 
 
 def is_object(value: Any) -> bool:
