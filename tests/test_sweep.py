@@ -297,3 +297,18 @@ def test_one_progress_bar_over_the_whole_grid(tmp_path, capsys):
               if "/12" in m}
     assert counts >= {"5/12", "12/12"} and "alip=" in err
     assert all(c.endswith("/12") for c in counts)  # never a bar of a chunk
+
+
+def test_rows_record_their_code_and_a_rerun_says_when_it_keeps_others(tmp_path, capsys):
+    from stlc.sweep.table import code_digest
+
+    path = tmp_path / "t.csv"
+    specs = romsim.specs("alip", SMALL)
+    s = run_sweep(specs, path, progress=False)
+    assert {r["code"] for r in s.rows} == {code_digest()[:12]}
+    text = path.read_text().replace(code_digest()[:12], "0123456789ab", 2)
+    path.write_text(text)
+    capsys.readouterr()
+    again = run_sweep(specs, path, progress=False)
+    assert again.skipped == 4 and "2 of the rows kept were computed by other code" in \
+        capsys.readouterr().err

@@ -55,8 +55,6 @@ import numpy as np
 
 from stlc.errors import DataError
 
-#: Folders of the package whose sources do not change a walk (they run it, or report it).
-_NOT_IN_VERSION = ("sweep", "commands")
 #: Configuration fields that do not change the walk up to the pushed step.
 _NOT_IN_KEY = ("push", "duration", "stop_when_decided")
 
@@ -188,18 +186,13 @@ def set_state(model: mujoco.MjModel, data: mujoco.MjData, state: np.ndarray) -> 
 
 @cache
 def code_version() -> str:
-    """A digest of what the walk depends on besides its settings: the package's sources and
-    specs (but the sweep runner's and the commands'), MuJoCo's version and the compiled scene
-    model."""
+    """A digest of what the walk depends on besides its settings: the package's sources
+    (:func:`stlc.sweep.table.code_digest`), MuJoCo's version and the compiled scene model."""
     from stlc.sim.scene import build_model
+    from stlc.sweep.table import code_digest
 
     h = hashlib.sha256(mujoco.__version__.encode())
-    root = Path(__file__).resolve().parents[1]
-    for path in sorted([*root.rglob("*.py"), *root.rglob("*.stl")]):
-        if path.relative_to(root).parts[0] in _NOT_IN_VERSION:
-            continue
-        h.update(str(path.relative_to(root)).encode())
-        h.update(path.read_bytes())
+    h.update(code_digest().encode())
     model = build_model()
     buf = np.zeros(mujoco.mj_sizeModel(model), dtype=np.uint8)
     mujoco.mj_saveModel(model, None, buf)

@@ -12,6 +12,7 @@ per controller; the :class:`Summary` says what was done, skipped and failed, and
 from __future__ import annotations
 
 import importlib
+import sys
 import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
@@ -20,7 +21,7 @@ from typing import Any
 
 from stlc.sweep.executors import InProcess
 from stlc.sweep.spec import LOOPS, EpisodeSpec
-from stlc.sweep.table import RESULTS, Table, fmt, key_of
+from stlc.sweep.table import RESULTS, Table, code_digest, fmt, key_of
 
 
 @dataclass
@@ -52,6 +53,7 @@ def run_task(spec: EpisodeSpec, shared: Any) -> dict[str, str]:
         results = {"recovered": 0, "outcome": "error",
                    "reason": f"error: {type(err).__name__}: {err}",
                    "wall_time": time.perf_counter() - tic}  # fmt: skip
+    results["code"] = code_digest()[:12]
     return {**spec.key_fields(), **{c: fmt(results.get(c)) for c in RESULTS}}
 
 
@@ -95,6 +97,11 @@ def run_sweep(
         summary = Summary(path, skipped=len(specs) - len(todo))
         wanted = {s.key for s in specs}
         grid_rows = [r for r in table.rows if key_of(r) in wanted]
+        other = sum(r["code"] not in ("", code_digest()[:12]) for r in grid_rows)
+        if other:
+            print(f"{path}: {other} of the rows kept were computed by other code (column "
+                  "'code'); delete them, or run into another folder, to recompute them",
+                  file=sys.stderr)  # fmt: skip
         shared: dict[str, Any] = {}
         for loop in sorted({s.loop for s in todo}):  # checks the specs, builds snapshots
             mine = [s for s in todo if s.loop == loop]

@@ -17,6 +17,8 @@ converted to it (:func:`convert` writes the conversion); a sweep does not append
 from __future__ import annotations
 
 import csv
+import functools
+import hashlib
 import io
 import math
 import os
@@ -32,7 +34,7 @@ from stlc.sweep.spec import KEY, canonical, number
 RESULTS: tuple[str, ...] = (
     "recovered", "outcome", "reason", "t_end", "steps", "first_inside", "rho_judged",
     "min_reach_margin", "n_solves", "solve_total", "solve_median", "solve_p90", "solve_max",
-    "fallbacks", "sim_time", "wall_time", "snapshot",
+    "fallbacks", "sim_time", "wall_time", "snapshot", "code",
 )  # fmt: skip
 COLUMNS: tuple[str, ...] = KEY + RESULTS
 #: Columns that hold wall-clock measurements (they differ between two runs of a row).
@@ -59,6 +61,24 @@ def fmt(value: Any) -> str:
     if isinstance(value, float):
         return "" if math.isnan(value) else f"{value:.6g}"
     return " ".join(str(value).split())  # one line: a field never holds a newline
+
+
+#: Folders of the package whose sources do not change an episode (they run it, or report it).
+_NOT_IN_DIGEST = ("sweep", "commands")
+
+
+@functools.cache
+def code_digest() -> str:
+    """A digest of the package's sources and specs that episodes depend on (all but the
+    sweep runner's and the commands'): the ``code`` column, 12 hex digits of it."""
+    root = Path(__file__).resolve().parents[1]
+    h = hashlib.sha256()
+    for path in sorted([*root.rglob("*.py"), *root.rglob("*.stl")]):
+        if path.relative_to(root).parts[0] in _NOT_IN_DIGEST:
+            continue
+        h.update(str(path.relative_to(root)).encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()
 
 
 def solve_stats(times: Sequence[float]) -> dict[str, float | None]:
