@@ -39,7 +39,8 @@ def main() -> None:
     ap.add_argument("--speed", type=float, default=0.3)
     ap.add_argument("--push-after", type=float, default=2.0)
     ap.add_argument("--phase", type=float, default=0.5)
-    ap.add_argument("--every", type=int, default=1, help="every k-th push of the row in part 1")
+    ap.add_argument("--every", type=int, default=1,
+                    help="every k-th push of the row in part 1 (0: skip part 1)")
     ap.add_argument("--parallel", type=int, default=24, help="pushes of part 2 (0: skip it)")
     args = ap.parse_args()
     base = EpisodeConfig(controller=args.controller, speed=args.speed,
@@ -49,12 +50,18 @@ def main() -> None:
     configs = [sim_sweep.config(s) for s in specs]
     print(f"{args.controller} at {args.speed} m/s, push after {args.push_after} s, phase "
           f"{args.phase}: {len(configs)} pushes; {_load()}")
+    if args.every > 0:
+        _snapshots_vs_walking(configs[:: args.every])
+    if args.parallel > 0:
+        _one_vs_two_workers(specs[: args.parallel])
+
+
+def _snapshots_vs_walking(chosen: list[EpisodeConfig]) -> None:
     tic = time.perf_counter()
-    start = walk_to_push(configs[0])
+    start = walk_to_push(chosen[0])
     t0 = float(start.mj_state[0])  # mjSTATE_INTEGRATION begins with the time
     print(f"snapshot: walked {t0:.2f} s in {time.perf_counter() - tic:.1f} s")
     walked, snapped, sim_w, sim_s = [], [], [], []
-    chosen = configs[:: args.every]
     for i, cfg in enumerate(chosen):
         pair = [("walk", None), ("snap", start)]
         if i % 2:
@@ -74,9 +81,9 @@ def main() -> None:
     print(f"part 1 ({len(chosen)} pushes, the same outcomes): wall time per episode walked in "
           f"{mw:.2f} s, from the snapshot {ms:.2f} s: {mw / ms:.2f}x (simulated time per "
           f"episode {statistics.mean(sim_w):.2f} s vs {statistics.mean(sim_s):.2f} s); {_load()}")
-    if args.parallel <= 0:
-        return
-    todo = specs[: args.parallel]
+
+
+def _one_vs_two_workers(todo: list) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         cache = Path(tmp) / "snapshots"
         sim_sweep.prepare(todo, InProcess(), cache, progress=False)  # the walk, not timed
