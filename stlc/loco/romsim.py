@@ -117,6 +117,11 @@ class Episode:
     """First step >= 1 whose keyframe is inside the region."""
 
     @property
+    def solve_time(self) -> float:
+        """Total wall time of the episode's solves (s)."""
+        return float(sum(self.solve_times))
+
+    @property
     def com(self) -> np.ndarray:
         """(n, 3) world CoM positions."""
         return self.foot + self.x[:, 0:3]
