@@ -27,7 +27,7 @@ def test_sim_writes_log_plots_and_summary(tmp_path, capsys):
 def test_bad_input_is_one_line_and_status_1(tmp_path, capsys):
     assert main(["sim", "--push", "100@270", "--out", str(tmp_path)]) == 1
     assert "expected F@DEG:PHASE" in capsys.readouterr().err
-    assert main(["sim", "--sweep", "--out", str(tmp_path)]) == 1
+    assert main(["sim", "--sweep", "--latency", "0", "--out", str(tmp_path)]) == 1
     assert "needs forward walking" in capsys.readouterr().err
     assert main(["sim", "--controller", "mpc", "--out", str(tmp_path)]) == 1
     assert "unknown controller 'mpc'" in capsys.readouterr().err
@@ -44,6 +44,8 @@ def test_sweep_options_are_usage_errors(tmp_path, capsys):
         else:
             raise AssertionError(f"{argv} was accepted")
         assert "error: argument" in capsys.readouterr().err
+    assert main(["sim", "--sweep", "--speed", "0.3", "--out", str(tmp_path)]) == 2
+    assert "--sweep needs --latency SECONDS" in capsys.readouterr().err
     for flag in (["--forces", "80"], ["--workers", "2"], ["--dask"], ["--walk-in"]):
         assert main(["sim", *flag, "--out", str(tmp_path)]) == 2
         assert f"{flag[0]} only apply to --sweep" in capsys.readouterr().err

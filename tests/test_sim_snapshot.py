@@ -25,7 +25,8 @@ def _same_episode(a, b):
     bitwise (the solve count too; solve times are wall-clock)."""
     assert a.outcome == b.outcome
     assert a.push_step == b.push_step and a.push_time == b.push_time
-    assert a.sim_time == b.sim_time and len(a.solve_times) == len(b.solve_times)
+    assert a.sim_time == b.sim_time
+    assert a.planning.solve_times == b.planning.solve_times and a.planning.ages == b.planning.ages
     assert a.log.keys() == b.log.keys()
     for k in a.log:
         np.testing.assert_array_equal(a.log[k], b.log[k], err_msg=k)
@@ -36,9 +37,9 @@ def _same_episode(a, b):
         np.testing.assert_array_equal(s.foothold, t.foothold)
 
 
-def _config(controller, push, push_after):
+def _config(controller, push, push_after, latency=0.0):
     return EpisodeConfig(controller=controller, speed=0.3, push=push, push_after=push_after,
-                         duration=push_after + 3.0, stop_when_decided=True)
+                         duration=push_after + 3.0, stop_when_decided=True, latency=latency)
 
 
 def test_an_alip_episode_from_its_snapshot_is_the_walked_in_one(tmp_path):
@@ -76,9 +77,10 @@ def test_an_alip_episode_from_its_snapshot_is_the_walked_in_one(tmp_path):
 def test_acceptance_snapshot_equivalence(controller):
     """Three pushes per controller (the paper's phases, directions across the circle)."""
     pushes = [Push(100.0, 270.0, 0.5), Push(200.0, 0.0, 0.0), Push(160.0, 90.0, 0.75)]
-    start = walk_to_push(_config(controller, pushes[0], 1.6))
+    latency = 0.0 if controller == "alip" else 0.012  # a fixed figure: a reproducible episode
+    start = walk_to_push(_config(controller, pushes[0], 1.6, latency))
     for push in pushes:
-        cfg = _config(controller, push, 1.6)
+        cfg = _config(controller, push, 1.6, latency)
         _same_episode(run_episode(cfg), run_episode(cfg, snapshot=start))
 
 
@@ -133,18 +135,20 @@ def test_the_snapshot_key_holds_every_setting_but_the_push(tmp_path):
 
 def test_sweep_settings_flow_into_the_row_key():
     """Every EpisodeConfig field is in a MuJoCo spec's options (a field added later is too)."""
-    base = EpisodeConfig(controller="alip", speed=0.3, push_after=2.0)
+    with pytest.raises(DataError, match="fixed planning latency"):
+        sim_sweep.specs(EpisodeConfig(controller="alip", speed=0.3), [Push(80.0, 0.0, 0.5)])
+    base = EpisodeConfig(controller="alip", speed=0.3, push_after=2.0, latency=0.0)
     spec = sim_sweep.specs(base, [Push(80.0, 0.0, 0.5)])[0]
     names = {f.name for f in dataclasses.fields(EpisodeConfig)}
     assert set(spec.options) == names - {"controller", "speed", "push", "recovery_steps"}
     assert spec.options["duration"] == 2.0 + 3.0 and spec.options["stop_when_decided"] is True
     assert sim_sweep.config(spec) == EpisodeConfig(controller="alip", speed=0.3, push_after=2.0,
                                                    push=Push(80.0, 0.0, 0.5), duration=5.0,
-                                                   stop_when_decided=True)
+                                                   stop_when_decided=True, latency=0.0)
     slower = sim_sweep.specs(dataclasses.replace(base, plan_every=20), [Push(80.0, 0.0, 0.5)])[0]
     assert slower.key != spec.key
     bad = dataclasses.replace(spec, options={**spec.options, "bogus": 1})
     with pytest.raises(DataError, match="EpisodeConfig fields"):
         sim_sweep.config(bad)
     assert set(TIMING) <= set(sim_sweep.result_columns(run_episode(EpisodeConfig(
-        duration=0.05))))  # fmt: skip
+        duration=0.05, latency=0.0))))  # fmt: skip

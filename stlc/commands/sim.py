@@ -37,6 +37,16 @@ def _floats(text: str) -> tuple[float, ...]:
     return values
 
 
+def _latency(text: str) -> str | float:
+    from stlc.errors import DataError
+    from stlc.sim.schedule import parse_latency
+
+    try:
+        return parse_latency(text)
+    except DataError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
 def _workers(text: str) -> int:
     try:
         n = int(text)
@@ -61,6 +71,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "from forward (90 = left), at PHASE in [0, 1) of left stance")  # fmt: skip
     p.add_argument("--push-after", type=float, default=3.0, metavar="S",
                    help="seconds of walking before the pushed step (default: 3)")  # fmt: skip
+    p.add_argument("--latency", type=_latency, metavar="S",
+                   help="when a plan reaches the controller after its estimate: 'cpu' (its "
+                        "solve's CPU time, the default for one episode), 'wall', or a fixed "
+                        "number of seconds (required by --sweep: reproducible rows)")  # fmt: skip
     p.add_argument("--recovery-steps", type=int, default=2, metavar="N",
                    help="steps after the pushed one by which the gait must be steady again "
                         "(default: 2, the paper's)")  # fmt: skip
@@ -106,9 +120,13 @@ def run(args: argparse.Namespace) -> int:
     from stlc.sim.episode import EpisodeConfig, run_episode
 
     push = Push.parse(args.push) if args.push else None
+    if args.sweep and not isinstance(args.latency, float):
+        return _usage("--sweep needs --latency SECONDS, a fixed planning latency (so that its "
+                      "rows are reproducible), e.g. 0 for alip")  # fmt: skip
+    latency = {} if args.latency is None else {"latency": args.latency}
     config = EpisodeConfig(
         controller=args.controller, duration=args.duration, speed=args.speed, push=push,
-        push_after=args.push_after, recovery_steps=args.recovery_steps,
+        push_after=args.push_after, recovery_steps=args.recovery_steps, **latency,
     )  # fmt: skip
     os.makedirs(args.out, exist_ok=True)
     if args.sweep:

@@ -3,8 +3,9 @@ push, and the verdict.
 
 One control tick per physics step (0.5 ms)::
 
-    mj_step1 -> estimate (step clock, ROM state) -> plan (every ``plan_every`` ticks and at each
-    touchdown) -> whole-body torques -> push force -> mj_step2 -> contacts -> checks -> log
+    mj_step1 -> estimate (step clock, ROM state) -> the reference in use (the planning-latency
+    rule of :mod:`stlc.sim.schedule`) -> whole-body torques -> push force -> mj_step2 ->
+    contacts -> checks -> log
 
 Outcome of an episode (:class:`Outcome`), the first of these to happen:
 
@@ -56,6 +57,7 @@ from stlc.sim.estimator import Estimator, RomEstimate, StepClock
 from stlc.sim.ik import IKError
 from stlc.sim.planners import PLANNERS
 from stlc.sim.scene import Scene
+from stlc.sim.schedule import PlanningStats, PlanSchedule, parse_latency
 from stlc.sim.snapshot import Snapshot, capture, get_state, is_object, restore, set_state
 from stlc.sim.snapshot import snapshot_key as _snapshot_key
 from stlc.sim.wbc import WholeBodyController
@@ -84,7 +86,12 @@ class EpisodeConfig:
     recovery_steps: int = 2
     stop_when_decided: bool = False
     plan_every: int = 10
-    """Planner period in control ticks (10 = 200 Hz)."""
+    """Shortest planner period in control ticks (10 = 200 Hz): a planner re-plans as soon as
+    its last plan has arrived, at most this often (:mod:`stlc.sim.schedule`)."""
+    latency: str | float = "cpu"
+    """When a plan reaches the controller after the estimate it was made from: its measured
+    ``"cpu"`` time (the default: what the solve takes on an unloaded core, whatever else the
+    machine runs) or ``"wall"`` time, or a fixed number of seconds (reproducible runs)."""
     check_every: int = 10
     """Period of the self-collision and joint-limit checks in ticks (10 = 5 ms)."""
     log_every: int = 10
@@ -117,6 +124,10 @@ class EpisodeConfig:
         for name in ("plan_every", "check_every", "log_every", "recovery_steps"):
             if getattr(self, name) < 1:
                 raise DataError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if isinstance(self.latency, str):
+            parse_latency(self.latency)
+        elif not (math.isfinite(self.latency) and self.latency >= 0):
+            raise DataError(f"latency must be >= 0 s, got {self.latency}")
 
     def gait(self, mass: float) -> GaitParams:
         """The gait parameters of the episode (the model's mass, the commanded speed)."""
@@ -178,8 +189,8 @@ class EpisodeResult:
     push_time: float | None = None
     sim_time: float = 0.0
     wall_time: float = 0.0
-    solve_times: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    """Wall time (s) of each planner call that returned a new reference."""
+    planning: PlanningStats = field(default_factory=PlanningStats)
+    """Solve times and plan ages (:mod:`stlc.sim.schedule`)."""
     from_snapshot: bool = False
 
     @property
@@ -209,6 +220,7 @@ class EpisodeResult:
             "distance": self.distance,
             "mean_speed": self.distance / self.sim_time if self.sim_time > 0 else math.nan,
             "rtf": self.rtf,
+            **self.planning.summary(),
         }
 
 
@@ -378,7 +390,7 @@ class _Loop:
 
     #: The loop's attributes a snapshot captures (the clock first: it is saved as it was
     #: before the tick's estimate).
-    STATE = ("clock", "estimator", "wbc", "planner", "steps", "log", "ref", "solve_times")
+    STATE = ("clock", "estimator", "wbc", "planner", "schedule", "steps", "log", "ref")
 
     def __init__(self, config: EpisodeConfig, planner=None, scene: Scene | None = None,
                  hook: Callable[[Scene, RomEstimate], None] | None = None) -> None:  # fmt: skip
@@ -388,6 +400,9 @@ class _Loop:
         gait = config.gait(scene.robot.mass)
         scene.reset_on_gait(gait, Stance.LEFT)  # raises IKError
         self.planner = make_planner(config, gait) if planner is None else planner
+        self.planner.reset()
+        self.schedule = PlanSchedule(self.planner, gait, config.latency,
+                                     config.plan_every * scene.model.opt.timestep)
         self.clock = StepClock(Stance.LEFT, float(d.time), gait.T_nom)
         self.estimator = Estimator(scene, self.clock)
         self.wbc = WholeBodyController(scene)
@@ -396,7 +411,6 @@ class _Loop:
         self.steps = _Steps(config, gait, scene.robot.foot_point(d, "left"), float(d.time))
         self.log = _Log()
         self.ref: GaitReference | None = None
-        self.solve_times: list[float] = []
         self.tick = 0
         self.n = round(config.duration / scene.model.opt.timestep)
 
@@ -447,11 +461,8 @@ class _Loop:
             self.steps.observe(est)
             current = len(self.steps.records) - 1
             self.push.update(est, current)
-            if self.ref is None or est.switched or i % config.plan_every == 0:
-                tic = time.perf_counter()
-                ref = self.planner.plan(est)
-                if ref is not self.ref:  # a kept reference is no solve
-                    self.solve_times.append(time.perf_counter() - tic)
+            ref = self.schedule.reference(est)
+            if ref is not self.ref:
                 self.ref = ref
                 self.clock.duration = max(ref.touchdown_time - self.clock.t_touchdown, 1e-3)
             tau = self.wbc.torques(est, self.ref)
@@ -493,7 +504,7 @@ class _Loop:
         result.steps, result.push_step = self.steps.records, self.push.step
         result.push_time = None if self.push.step is None else self.push.t
         result.sim_time, result.wall_time = t, wall_time
-        result.solve_times = np.array(self.solve_times)
+        result.planning = self.schedule.stats
         self.log.store(result)
         return result
 
@@ -509,7 +520,7 @@ def run_episode(
     """Run one episode and return its verdict and log (never raises for a failure of the robot
     or of the controller: those are outcomes).
 
-    ``planner`` (an object with ``plan(RomEstimate) -> GaitReference``) defaults to
+    ``planner`` (a :class:`stlc.sim.schedule.ReferencePlanner`) defaults to
     ``config.controller``; ``hook(scene, estimate)`` runs every tick before the physics step
     (tests inject faults with it). ``snapshot`` (from :func:`walk_to_push` for the same
     settings) starts the episode where the snapshot was taken instead of walking there; the

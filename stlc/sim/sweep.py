@@ -36,7 +36,12 @@ _OWN = ("controller", "speed", "push", "recovery_steps")
 
 
 def sweep_config(base: EpisodeConfig) -> EpisodeConfig:
-    """The settings of a sweep's episodes: ``base``, ending at the verdict."""
+    """The settings of a sweep's episodes: ``base``, ending at the verdict. Its planning
+    latency must be a fixed number of seconds: with a measured one (``"cpu"``, ``"wall"``)
+    a row would depend on the machine's load, and a snapshot would not reproduce the walk."""
+    if isinstance(base.latency, str):
+        raise DataError(f"a sweep needs a fixed planning latency in seconds (--latency S), not "
+                        f"{base.latency!r}: its rows must be reproducible")  # fmt: skip
     return dataclasses.replace(base, duration=base.push_after + PUSH_VERDICT_TIME,
                                stop_when_decided=True, push=None)  # fmt: skip
 
@@ -112,7 +117,7 @@ def result_columns(result: EpisodeResult) -> dict[str, Any]:
         first = r.push_step + r.config.recovery_steps
         rhos = [s.rho for s in r.steps[first : first + 2] if s.keyframe is not None]
         inside = [s.index - r.push_step for s in r.steps[r.push_step + 1 :] if s.rho > 0]
-    times = r.solve_times
+    times = r.planning.solve_times
     return {
         "recovered": int(r.outcome.kind == "recovered"),
         "outcome": r.outcome.kind,
