@@ -102,6 +102,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "starting it from a snapshot of the walk (the same results)")  # fmt: skip
 
 
+def _output_dir(path: str) -> None:
+    """Create the output directory before any work (a bad one is a one-line error)."""
+    from stlc.errors import DataError
+
+    if not path:
+        raise DataError("--out: an empty path is not a directory")
+    if os.path.exists(path) and not os.path.isdir(path):
+        raise DataError(f"--out {path}: not a directory")
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError as err:
+        raise DataError(f"--out {path}: {err.strerror}") from None
+
+
 def _usage(message: str) -> int:
     print(f"stlc sim: error: {message}", file=sys.stderr)
     return 2
@@ -128,7 +142,7 @@ def run(args: argparse.Namespace) -> int:
         controller=args.controller, duration=args.duration, speed=args.speed, push=push,
         push_after=args.push_after, recovery_steps=args.recovery_steps, **latency,
     )  # fmt: skip
-    os.makedirs(args.out, exist_ok=True)
+    _output_dir(args.out)
     if args.sweep:
         return _sweep(args, config)
     from stlc.sim.report import write_episode
