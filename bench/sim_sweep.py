@@ -8,7 +8,7 @@ first ``--parallel`` pushes of the row through ``stlc.sweep.run_sweep`` in-proce
 local worker processes (fresh tables, the snapshot cached) and prints the speedup. The machine's
 load average is printed with each figure: the cores may be shared.
 
-    python bench/sim_sweep.py --controller alip --speed 0.3 --push-after 2 --phase 0.5
+    python bench/sim_sweep.py --controller alip --speed 0.3 --push-after 2 --phase 0.5 --latency 0
 
 (from a source checkout without an install: prefix PYTHONPATH=.)
 """
@@ -39,12 +39,14 @@ def main() -> None:
     ap.add_argument("--speed", type=float, default=0.3)
     ap.add_argument("--push-after", type=float, default=2.0)
     ap.add_argument("--phase", type=float, default=0.5)
+    ap.add_argument("--latency", type=float, default=0.0,
+                    help="the fixed planning latency (s) a sweep needs (default 0: ALIP)")
     ap.add_argument("--every", type=int, default=1,
                     help="every k-th push of the row in part 1 (0: skip part 1)")
     ap.add_argument("--parallel", type=int, default=24, help="pushes of part 2 (0: skip it)")
     args = ap.parse_args()
     base = EpisodeConfig(controller=args.controller, speed=args.speed,
-                         push_after=args.push_after)  # fmt: skip
+                         push_after=args.push_after, latency=args.latency)  # fmt: skip
     row = PushGrid(PAPER_GRID.forces, PAPER_GRID.directions, (args.phase,))
     specs = sim_sweep.specs(base, row)
     configs = [sim_sweep.config(s) for s in specs]
