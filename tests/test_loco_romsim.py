@@ -8,7 +8,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from stlc.errors import DataError
-from stlc.loco.alip import AlipPlanner
+from stlc.loco.alip import RomAlipPlanner
 from stlc.loco.plots import plot_episode, plot_push_grid
 from stlc.loco.push import Push, PushGrid
 from stlc.loco.riemannian import RiemannianBox
@@ -22,7 +22,7 @@ BOX = RiemannianBox.of(GAIT)
 
 
 def test_unperturbed_alip_walks_the_nominal_gait():
-    ep = simulate(AlipPlanner(GAIT))
+    ep = simulate(RomAlipPlanner(GAIT))
     assert ep.recovered and ep.reason == "recovered"
     assert ep.n_solves == 5 * GAIT.knots  # warm-up + pushed step + 3 steps, 10 replans each
     assert [k.step for k in ep.keyframes] == [-1, 0, 1, 2, 3]
@@ -37,7 +37,7 @@ def test_unperturbed_alip_walks_the_nominal_gait():
 
 def test_pushed_com_follows_the_ode_with_the_force():
     push = Push(force=150.0, direction=240.0, phase=0.4)
-    ep = simulate(AlipPlanner(GAIT), push)
+    ep = simulate(RomAlipPlanner(GAIT), push)
     t0, t1 = ep.push_window
     assert t0 == pytest.approx(GAIT.T_nom * (1 + push.phase))
     rows = np.flatnonzero(ep.step == 0)
@@ -58,14 +58,14 @@ def test_pushed_com_follows_the_ode_with_the_force():
 
 
 def test_keyframes_are_exact_apexes():
-    ep = simulate(AlipPlanner(GAIT), Push.parse("120@300:0.25"))
+    ep = simulate(RomAlipPlanner(GAIT), Push.parse("120@300:0.25"))
     for k in ep.keyframes:
         assert abs(k.x[0]) < 1e-9
         assert k.rho == pytest.approx(float(BOX.rho(k.x, k.stance)))
 
 
 def test_recovery_and_its_failure_modes():
-    planner = AlipPlanner(GAIT)
+    planner = RomAlipPlanner(GAIT)
     wide = simulate(planner, Push.parse("100@270:0.5"))  # a wide step during left stance
     assert wide.recovered and wide.first_inside == 2
     assert wide.keyframe_rho(1) < 0 < wide.keyframe_rho(2)
@@ -83,7 +83,7 @@ class _Failing:
     name = "failing"
 
     def __init__(self, fail_after=None, stretch=1.0):
-        self.inner, self.fail_after, self.calls = AlipPlanner(GAIT), fail_after, 0
+        self.inner, self.fail_after, self.calls = RomAlipPlanner(GAIT), fail_after, 0
         self.stretch = stretch
 
     def reset(self):
@@ -105,7 +105,7 @@ def test_planner_failures_end_or_flag_the_episode():
     endless = simulate(_Failing(stretch=10.0))  # a planner that never lets the foot land
     assert not endless.recovered and endless.reason.startswith("no touchdown")
     with pytest.raises(DataError):
-        simulate(AlipPlanner(GAIT), recover_by=4, steps_after=3)
+        simulate(RomAlipPlanner(GAIT), recover_by=4, steps_after=3)
 
 
 def test_the_grid_through_the_sweep_runner_and_its_plot(tmp_path):
@@ -114,7 +114,7 @@ def test_the_grid_through_the_sweep_runner_and_its_plot(tmp_path):
     small = PushGrid(forces=(80.0, 400.0), directions=(0.0, 270.0), phases=(0.5,))
     summary = run_sweep(specs("alip", small), tmp_path / "grid.csv", progress=False)
     for row in summary.rows:
-        ep = simulate(AlipPlanner(GAIT), Push(float(row["force"]), float(row["direction"]), 0.5))
+        ep = simulate(RomAlipPlanner(GAIT), Push(float(row["force"]), float(row["direction"]), 0.5))
         assert row["recovered"] == str(int(ep.recovered)) and row["reason"] == ep.reason
         assert float(row["min_reach_margin"]) == pytest.approx(ep.min_reach_margin, rel=1e-5)
     assert [r["recovered"] for r in summary.rows] == ["1", "1", "1", "0"]  # 400 N forward too
@@ -131,5 +131,5 @@ def test_max_recovered_is_the_monotone_threshold():
 
 
 def test_episode_plot(tmp_path):
-    ep = simulate(AlipPlanner(GAIT), Push.parse("150@270:0.25"))
+    ep = simulate(RomAlipPlanner(GAIT), Push.parse("150@270:0.25"))
     assert plot_episode(ep, tmp_path / "ep.png").stat().st_size > 10_000

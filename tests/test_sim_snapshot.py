@@ -94,12 +94,12 @@ def test_the_stl_mpc_memory_is_captured():
     for k in range(3):  # a few re-plans of one step: warm starts and multipliers
         first.solve(x + 0.01 * k, Stance.LEFT, 0.016 * k)
     state = snap.capture(first)
-    assert "_prev" in state and "_problems" in state
+    assert "_prev" in state and "_backends" in state
     second = StlMpc(backend="smooth", gait=gait)
-    assert second._problems == {}
+    assert second._backends == {}
     snap.restore(second, state)
-    for key, problem in first._problems.items():
-        np.testing.assert_array_equal(problem._lam[0], second._problems[key]._lam[0])
+    for key, problem in first._backends.items():
+        np.testing.assert_array_equal(problem._lam[0], second._backends[key]._lam[0])
     a = first.solve(x + 0.03, Stance.LEFT, 0.048)
     b = second.solve(x + 0.03, Stance.LEFT, 0.048)
     np.testing.assert_array_equal(a.x, b.x)

@@ -18,7 +18,7 @@ import pytest
 
 from stlc.errors import DataError
 from stlc.loco import romsim
-from stlc.loco.alip import AlipPlanner
+from stlc.loco.alip import RomAlipPlanner
 from stlc.loco.push import Push, PushGrid
 from stlc.sweep import report
 from stlc.sweep.executors import Dask, InProcess, Processes
@@ -47,7 +47,7 @@ def test_a_row_is_the_rom_loops_own_episode(tmp_path):
     assert (summary.done, summary.skipped, summary.failed) == (4, 0, 0)
     assert [r["force"] for r in summary.rows] == ["80.0", "400.0", "80.0", "400.0"]
     for spec, row in zip(specs, summary.rows, strict=True):
-        ep = romsim.simulate(AlipPlanner(), spec.push)  # the same episode, run directly
+        ep = romsim.simulate(RomAlipPlanner(), spec.push)  # the same episode, run directly
         assert row["recovered"] == str(int(ep.recovered)) and row["reason"] == ep.reason
         assert int(row["n_solves"]) == ep.n_solves == len(ep.solve_times)
         assert float(row["solve_max"]) >= float(row["solve_p90"]) >= float(row["solve_median"])

@@ -39,7 +39,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from stlc.errors import DataError, StlcError
-from stlc.loco.alip import AlipPlanner
+from stlc.loco.alip import RomAlipPlanner
 from stlc.loco.plan import LocoPlan, Planner
 from stlc.loco.push import PAPER_GRID, Push, PushGrid
 from stlc.loco.riemannian import RiemannianBox
@@ -304,7 +304,7 @@ def _stl_mpc(backend: str) -> Callable[..., Planner]:
 
 #: The ROM loop's planners by name (a spec's controller): factory(gait=..., **options).
 ROM_PLANNERS: dict[str, Callable[..., Planner]] = {
-    "alip": AlipPlanner,
+    "alip": RomAlipPlanner,
     "smooth-mpc": _stl_mpc("smooth"),
     "mip-mpc": _stl_mpc("mip"),
 }

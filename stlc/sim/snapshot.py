@@ -25,8 +25,8 @@ scene and its MuJoCo model and data, the IK, modules, callables such as CasADi f
 the collision MLPs, bound formulas); attributes holding other mutable ``stlc`` objects (the
 STL-MPC inside ``RomPlanner``, its backends) are captured the same way, recursively, so an
 attribute a planner gains later is saved without a change here. The one special case: the
-STL-MPC builds one NLP per (spec, stance leg) on first use (``StlMpc._problems``), so a
-restore builds those the snapshot had before setting their multipliers (:data:`_BUILDERS`).
+STL-MPC builds one backend problem per (spec, stance leg) on first use (``StlMpc._backends``),
+so a restore builds those the snapshot had before setting their multipliers (:data:`_BUILDERS`).
 
 Snapshots are cached on disk (:func:`load_or_build`) under a key of the controller, the speed,
 every other setting of :class:`~stlc.sim.episode.EpisodeConfig` but the push itself, and the
@@ -148,14 +148,9 @@ def restore(obj: Any, state: _Object) -> None:
             setattr(obj, name, copy.deepcopy(value))
 
 
-def _stl_mpc_problem(mpc: Any, key: tuple[str, Any]) -> Any:
-    spec, stance = key
-    return mpc._module.Backend(mpc, stance, mpc.formulas[spec])
-
-
 #: (class name, attribute) -> builder(owner, key) of a dict entry that a fresh object lacks.
 _BUILDERS: dict[tuple[str, str], Callable[[Any, Any], Any]] = {
-    ("StlMpc", "_problems"): _stl_mpc_problem,
+    ("StlMpc", "_backends"): lambda mpc, key: mpc._backend(*key),  # (spec, stance)
 }
 
 
