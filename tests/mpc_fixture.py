@@ -7,8 +7,9 @@ Two records, made once from a known-good tree and committed under ``tests/fixtur
   and two with the shipped collision MLPs), a first solve from a reset MPC and a second,
   continuing solve from the first plan's knot 1 (the shifted warm start and, for IPOPT, its
   multipliers): the plans' x, u, T, rho, rho_check, status, spec and message.
-- ``rom_grid.csv``: the ROM push grid (:func:`stlc.loco.romsim.run_grid`) on :data:`GRID` (24
-  pushes) for ALIP and the smooth STL-MPC, without the solve-time column.
+- ``rom_grid.csv``: the ROM push grid (:func:`stlc.loco.romsim.simulate` per push) on
+  :data:`GRID` (24 pushes) for ALIP and the smooth STL-MPC, in the grid table's old columns
+  without the solve-time column.
 
 ``tests/test_mpc_equivalence.py`` compares the current code with both. Regenerate (only when a
 behaviour change is intended, and say so in the commit)::
@@ -22,10 +23,8 @@ from __future__ import annotations
 import argparse
 import csv
 import sys
-import tempfile
 from collections.abc import Iterator
 from dataclasses import dataclass, field
-from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -152,12 +151,25 @@ def grid_rows(planner_name: str) -> list[dict[str, str]]:
     """The grid rows of ``"alip"`` or ``"smooth-mpc"`` on :func:`grid` (fields GRID_FIELDS)."""
     from stlc.loco.alip import RomAlipPlanner
     from stlc.loco.mpc import StlMpc
-    from stlc.loco.romsim import run_grid
+    from stlc.loco.romsim import simulate
 
-    factory = RomAlipPlanner if planner_name == "alip" else partial(StlMpc, backend="smooth")
-    with tempfile.TemporaryDirectory() as tmp:
-        rows = run_grid(factory, Path(tmp) / "grid.csv", grid=grid(), progress=False)
-    return [{k: r[k] for k in GRID_FIELDS} for r in rows]
+    planner = RomAlipPlanner() if planner_name == "alip" else StlMpc(backend="smooth")
+
+    def num(v: float | None) -> str:
+        return "" if v is None else f"{v:.4f}"
+
+    rows = []
+    for push in grid().cases():
+        ep = simulate(planner, push)
+        rows.append({"planner": ep.planner, "force": f"{push.force:g}",
+                     "direction": f"{push.direction:g}", "phase": f"{push.phase:g}",
+                     "recovered": str(int(ep.recovered)), "reason": ep.reason,
+                     "first_inside": "" if ep.first_inside is None else str(ep.first_inside),
+                     "rho_step2": num(ep.keyframe_rho(2)),
+                     "rho_last": num(ep.keyframe_rho(int(ep.step[-1]) if len(ep.step) else 0)),
+                     "min_reach_margin": num(ep.min_reach_margin),
+                     "n_solves": str(ep.n_solves), "fallbacks": str(ep.fallbacks)})
+    return rows
 
 
 def read_grid() -> list[dict[str, str]]:

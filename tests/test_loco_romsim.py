@@ -70,7 +70,7 @@ def test_recovery_and_its_failure_modes():
     assert wide.recovered and wide.first_inside == 2
     assert wide.keyframe_rho(1) < 0 < wide.keyframe_rho(2)
     cross = simulate(planner, Push.parse("200@90:0.5"))  # needs a crossed leg: ALIP clamps
-    assert not cross.recovered and "step 2 after the push outside the Riemannian region" in cross.reason
+    assert not cross.recovered and "step 2 outside the Riemannian region" in cross.reason
     far = simulate(planner, Push.parse("400@0:0"))
     assert not far.recovered and far.reason.startswith("reach")
     assert far.min_reach_margin < 0

@@ -59,15 +59,15 @@ def recovery_verdict(rhos: Sequence[float | None], first: int,
     """The recovery verdict of both loops (ROM and MuJoCo) from the keyframes of the judged
     steps: ``rhos`` holds rho_riem of the keyframe of steps ``first``, ``first + 1``, ...
     after the pushed one (those that have ended so far, in order; None for a step without a
-    keyframe). Recovered when ``needed`` of them are all inside the region (rho > 0);
+    keyframe; steps are counted from the pushed one). Recovered when ``needed`` of them are
+    all inside the region (rho > 0);
     not recovered at the first that is not; None while undecided. Returns (verdict, reason).
     """
     for j, rho in enumerate(rhos[:needed], start=first):
         if rho is None:
-            return False, f"no keyframe (p_com_x = 0) in step {j} after the push"
+            return False, f"no keyframe (p_com_x = 0) in step {j}"
         if not rho > 0:
-            return False, (f"keyframe of step {j} after the push outside the Riemannian region "
-                           f"(rho = {rho:.3f})")  # fmt: skip
+            return False, f"keyframe of step {j} outside the Riemannian region (rho = {rho:.3f})"
     if len(rhos) < needed:
         return None, ""
     return True, "recovered"
