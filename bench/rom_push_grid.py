@@ -20,9 +20,9 @@ from pathlib import Path
 
 from stlc.errors import StlcError
 from stlc.loco.push import PAPER_GRID, PushGrid
-from stlc.loco.romsim import ROM_PLANNERS, specs
 from stlc.sweep import report
 from stlc.sweep.executors import default_workers, make_executor
+from stlc.sweep.rom import ROM_PLANNERS, specs
 from stlc.sweep.runner import run_sweep
 
 

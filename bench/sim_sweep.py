@@ -23,8 +23,8 @@ import time
 from pathlib import Path
 
 from stlc.loco.push import PAPER_GRID, PushGrid
-from stlc.sim import sweep as sim_sweep
 from stlc.sim.episode import EpisodeConfig, run_episode, walk_to_push
+from stlc.sweep import mujoco as sim_sweep
 from stlc.sweep.executors import InProcess, Processes
 from stlc.sweep.runner import run_sweep
 

@@ -13,7 +13,8 @@ from stlc.loco.plots import plot_episode, plot_push_grid
 from stlc.loco.push import Push, PushGrid
 from stlc.loco.riemannian import RiemannianBox
 from stlc.loco.rom import GaitParams, NominalGait
-from stlc.loco.romsim import max_recovered, simulate, specs
+from stlc.loco.romsim import max_recovered, simulate
+from stlc.sweep.rom import specs
 from stlc.sweep.runner import run_sweep
 
 GAIT = GaitParams()

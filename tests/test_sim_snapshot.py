@@ -14,8 +14,8 @@ from stlc.loco.mpc import StlMpc
 from stlc.loco.push import Push
 from stlc.loco.rom import GaitParams, NominalGait, Stance
 from stlc.sim import snapshot as snap
-from stlc.sim import sweep as sim_sweep
 from stlc.sim.episode import EpisodeConfig, run_episode, walk_to_push
+from stlc.sweep import mujoco as sim_sweep
 from stlc.sweep.runner import run_sweep
 from stlc.sweep.table import TIMING
 

@@ -20,7 +20,7 @@ from stlc.errors import DataError
 from stlc.loco import romsim
 from stlc.loco.alip import RomAlipPlanner
 from stlc.loco.push import Push, PushGrid
-from stlc.sweep import report
+from stlc.sweep import report, rom
 from stlc.sweep.executors import Dask, InProcess, Processes
 from stlc.sweep.runner import run_sweep
 from stlc.sweep.spec import KEY, EpisodeSpec
@@ -42,7 +42,7 @@ def _lines(path):
 
 
 def test_a_row_is_the_rom_loops_own_episode(tmp_path):
-    specs = romsim.specs("alip", SMALL)
+    specs = rom.specs("alip", SMALL)
     summary = run_sweep(specs, tmp_path / "t.csv", progress=False)
     assert (summary.done, summary.skipped, summary.failed) == (4, 0, 0)
     assert [r["force"] for r in summary.rows] == ["80.0", "400.0", "80.0", "400.0"]
@@ -61,15 +61,15 @@ def test_a_row_is_the_rom_loops_own_episode(tmp_path):
 
 def test_rerun_skips_finished_rows_and_every_setting_is_in_the_key(tmp_path):
     path = tmp_path / "t.csv"
-    specs = romsim.specs("alip", SMALL)
+    specs = rom.specs("alip", SMALL)
     first = run_sweep(specs[:3], path, progress=False)
     again = run_sweep(specs, path, progress=False)
     assert (first.done, again.done, again.skipped) == (3, 1, 3)
     assert len(_lines(path)) == 1 + 4
     # another speed, criterion or option runs its own rows, never the 0.3 m/s ones
-    for other in (romsim.specs("alip", SMALL, speed=0.4),
-                  romsim.specs("alip", SMALL, recover_by=3),
-                  romsim.specs("alip", SMALL, n_steps=3)):
+    for other in (rom.specs("alip", SMALL, speed=0.4),
+                  rom.specs("alip", SMALL, recover_by=3),
+                  rom.specs("alip", SMALL, n_steps=3)):
         s = run_sweep(other, path, progress=False)
         assert (s.done, s.skipped) == (4, 0)
         assert {r["speed"] for r in s.rows} == {repr(other[0].speed)}
@@ -86,7 +86,7 @@ def test_rerun_skips_finished_rows_and_every_setting_is_in_the_key(tmp_path):
 def test_the_same_rows_on_every_executor(tmp_path):
     """Acceptance 3: a 12-push grid in-process, on 2 local processes and on a Dask
     LocalCluster of 2 workers gives the same rows (all but the wall-clock columns)."""
-    specs = romsim.specs("alip", GRID12)
+    specs = rom.specs("alip", GRID12)
     got = {}
     for name, make in (("serial", InProcess), ("processes", lambda: Processes(2)),
                        ("dask", lambda: Dask(2))):
@@ -110,7 +110,7 @@ def test_an_episode_that_raises_is_an_error_row_and_the_sweep_goes_on(tmp_path, 
         return real(planner, push, **kw)
 
     monkeypatch.setattr(romsim, "simulate", flaky)
-    s = run_sweep(romsim.specs("alip", SMALL), tmp_path / "t.csv", progress=False)
+    s = run_sweep(rom.specs("alip", SMALL), tmp_path / "t.csv", progress=False)
     assert (s.done, s.failed) == (4, 1)
     bad = [r for r in s.rows if r["outcome"] == "error"]
     assert len(bad) == 1 and bad[0]["reason"] == "error: RuntimeError: boom"
@@ -120,9 +120,9 @@ def test_an_episode_that_raises_is_an_error_row_and_the_sweep_goes_on(tmp_path, 
 def test_bad_specs_fail_before_any_episode(tmp_path):
     path = tmp_path / "t.csv"
     with pytest.raises(DataError, match="unknown ROM planner"):
-        run_sweep(romsim.specs("nope", SMALL), path, progress=False)
+        run_sweep(rom.specs("nope", SMALL), path, progress=False)
     with pytest.raises(DataError, match="recover_by <= steps_after"):
-        run_sweep(romsim.specs("alip", SMALL, recover_by=4), path, progress=False)
+        run_sweep(rom.specs("alip", SMALL, recover_by=4), path, progress=False)
     with pytest.raises(DataError, match="unknown loop"):
         EpisodeSpec("moon", "alip", 0.3, Push(80, 0, 0.5))
     with pytest.raises(DataError, match="JSON"):
@@ -132,7 +132,7 @@ def test_bad_specs_fail_before_any_episode(tmp_path):
 
 def test_a_truncated_last_row_is_cut_off_and_its_episode_runs_again(tmp_path):
     path = tmp_path / "t.csv"
-    specs = romsim.specs("alip", SMALL)
+    specs = rom.specs("alip", SMALL)
     run_sweep(specs[:3], path, progress=False)
     full = path.read_bytes()
     last = full.rstrip(b"\n").rfind(b"\n") + 1
@@ -226,7 +226,7 @@ def row_s50(tmp_path_factory):
     """The s = 0.5 row of the paper's grid for ALIP, run uninterrupted."""
     grid = PushGrid(romsim.PAPER_GRID.forces, romsim.PAPER_GRID.directions, (0.5,))
     path = tmp_path_factory.mktemp("fresh") / "t.csv"
-    return run_sweep(romsim.specs("alip", grid), path, progress=False).rows
+    return run_sweep(rom.specs("alip", grid), path, progress=False).rows
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -274,10 +274,11 @@ def test_workers_that_cannot_start_are_an_error_at_once(tmp_path):
     """A program read from standard input cannot be re-imported by spawned workers."""
     script = textwrap.dedent(f"""
         from stlc.loco import romsim
+from stlc.sweep import rom
         from stlc.loco.push import PushGrid
         from stlc.sweep import run_sweep
         from stlc.sweep.executors import Processes
-        run_sweep(romsim.specs("alip", PushGrid((80.0,), (0.0, 90.0), (0.5,))),
+        run_sweep(rom.specs("alip", PushGrid((80.0,), (0.0, 90.0), (0.5,))),
                   {str(tmp_path / "t.csv")!r}, Processes(2), progress=False)
     """)
     t0 = time.monotonic()
@@ -288,7 +289,7 @@ def test_workers_that_cannot_start_are_an_error_at_once(tmp_path):
 
 
 def test_one_progress_bar_over_the_whole_grid(tmp_path, capsys):
-    specs = romsim.specs("alip", GRID12)
+    specs = rom.specs("alip", GRID12)
     run_sweep(specs[:5], tmp_path / "t.csv")
     capsys.readouterr()
     run_sweep(specs, tmp_path / "t.csv")
@@ -303,7 +304,7 @@ def test_rows_record_their_code_and_a_rerun_says_when_it_keeps_others(tmp_path, 
     from stlc.sweep.table import code_digest
 
     path = tmp_path / "t.csv"
-    specs = romsim.specs("alip", SMALL)
+    specs = rom.specs("alip", SMALL)
     s = run_sweep(specs, path, progress=False)
     assert {r["code"] for r in s.rows} == {code_digest()[:12]}
     text = path.read_text().replace(code_digest()[:12], "0123456789ab", 2)

@@ -163,9 +163,9 @@ def run(args: argparse.Namespace) -> int:
 
 def _sweep(args: argparse.Namespace, base) -> int:
     from stlc.loco.push import PushGrid
-    from stlc.sim.sweep import specs
     from stlc.sweep import report
     from stlc.sweep.executors import default_workers, make_executor
+    from stlc.sweep.mujoco import specs
     from stlc.sweep.runner import run_sweep
 
     pushes = PushGrid(args.forces or _floats(_FORCES), args.directions or _floats(_DIRECTIONS),

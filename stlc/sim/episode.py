@@ -321,7 +321,6 @@ class _Steps:
 
     def __init__(self, config: EpisodeConfig, gait: GaitParams, origin: np.ndarray,
                  t0: float) -> None:  # fmt: skip
-        self.config = config
         self.box = RiemannianBox.of(gait) if config.push is not None else None
         self.records = [StepRecord(0, Stance.LEFT, t0, origin)]
         self._prev_x = math.nan
@@ -341,11 +340,12 @@ class _Steps:
                 last.rho = float(self.box.rho(est.x, est.stance))
         self._prev_x = est.p_com[0]
 
-    def verdict(self, push_step: int | None, t: float, final: bool = False) -> Outcome | None:
+    def verdict(self, config: EpisodeConfig, push_step: int | None, t: float,
+                final: bool = False) -> Outcome | None:  # fmt: skip
         """The recovery verdict once the keyframes it needs exist (None: not yet decided):
         :func:`stlc.loco.romsim.recovery_verdict` on the steps ``recovery_steps`` and
-        ``recovery_steps + 1`` after the pushed one."""
-        config = self.config
+        ``recovery_steps + 1`` after the pushed one (the configuration is the caller's: a
+        snapshot's step table serves every push)."""
         if config.push is None:
             return None
         if push_step is None:
@@ -455,7 +455,7 @@ class _Loop:
                 return self.snapshot(clock_state)
             if est.switched:
                 self.steps.begin(est)
-                outcome = self.steps.verdict(self.push.step, est.t)
+                outcome = self.steps.verdict(config, self.push.step, est.t)
                 if outcome is not None:
                     return outcome
             self.steps.observe(est)
@@ -499,7 +499,7 @@ class _Loop:
         t = float(self.scene.data.time)
         if outcome is None:
             self.steps.records[-1].t_end = t
-            outcome = self.steps.verdict(self.push.step, t, final=True)
+            outcome = self.steps.verdict(self.config, self.push.step, t, final=True)
         result = EpisodeResult(self.config, outcome or Outcome("ok", "walked", t))
         result.steps, result.push_step = self.steps.records, self.push.step
         result.push_time = None if self.push.step is None else self.push.t

@@ -89,12 +89,10 @@ class _Objects(dict):
 
 def _resource_types() -> tuple[type, ...]:
     from stlc.formula import Formula
-    from stlc.sim.episode import EpisodeConfig
     from stlc.sim.ik import CassieIK
     from stlc.sim.scene import Scene
 
-    return (EpisodeConfig, Scene, CassieIK, Formula, mujoco.MjModel, mujoco.MjData,
-            types.ModuleType, type)
+    return (Scene, CassieIK, Formula, mujoco.MjModel, mujoco.MjData, types.ModuleType, type)
 
 
 def is_object(value: Any) -> bool:
@@ -182,9 +180,9 @@ def set_state(model: mujoco.MjModel, data: mujoco.MjData, state: np.ndarray) -> 
 @cache
 def code_version() -> str:
     """A digest of what the walk depends on besides its settings: the package's sources
-    (:func:`stlc.sweep.table.code_digest`), MuJoCo's version and the compiled scene model."""
+    (:func:`stlc.sources.code_digest`), MuJoCo's version and the compiled scene model."""
     from stlc.sim.scene import build_model
-    from stlc.sweep.table import code_digest
+    from stlc.sources import code_digest
 
     h = hashlib.sha256(mujoco.__version__.encode())
     h.update(code_digest().encode())

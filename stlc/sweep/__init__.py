@@ -9,8 +9,8 @@
 - :mod:`stlc.sweep.report`: polar plots, the largest-recovered-force table, counts and solve
   times (``stlc report``).
 
-The loops supply the episodes: :mod:`stlc.loco.romsim` (``rom``) and :mod:`stlc.sim.sweep`
-(``mujoco``, with snapshot starts).
+The loops' adapters: :mod:`stlc.sweep.rom` (the ROM loop of :mod:`stlc.loco.romsim`) and
+:mod:`stlc.sweep.mujoco` (the MuJoCo loop of :mod:`stlc.sim.episode`, with snapshot starts).
 """
 
 from stlc.sweep.runner import Summary, run_sweep

@@ -20,8 +20,11 @@ from pathlib import Path
 from typing import Any
 
 from stlc.sweep.executors import InProcess
-from stlc.sweep.spec import LOOPS, EpisodeSpec
+from stlc.sweep.spec import EpisodeSpec
 from stlc.sweep.table import RESULTS, Table, code_digest, fmt, key_of
+
+#: The module that runs each loop's specs (``prepare``, ``run_spec``).
+LOOPS: dict[str, str] = {"rom": "stlc.sweep.rom", "mujoco": "stlc.sweep.mujoco"}
 
 
 @dataclass
@@ -80,7 +83,7 @@ def run_sweep(
     ``executor`` defaults to :class:`~stlc.sweep.executors.InProcess` (the caller closes it);
     ``snapshots`` lets the MuJoCo loop start pushed episodes from a snapshot of the walk
     (cached in ``cache``, default ``snapshots/`` beside the table). Each loop module
-    (:data:`~stlc.sweep.spec.LOOPS`) has ``prepare(specs, executor, cache, snapshots,
+    (:data:`LOOPS`) has ``prepare(specs, executor, cache, snapshots,
     progress)``, which checks its specs (a bad setting is an error before any episode runs)
     and returns what its episodes share, and ``run_spec(spec, shared)``, which returns the
     result columns of one episode.

@@ -22,8 +22,8 @@ from typing import Any
 from stlc.errors import DataError
 from stlc.loco.push import Push, PushGrid
 
-#: The loops a spec can run on, and the module that runs them (``run_spec``, ``prepare``).
-LOOPS: dict[str, str] = {"rom": "stlc.loco.romsim", "mujoco": "stlc.sim.sweep"}
+#: The loops a spec can run on (their modules: :data:`stlc.sweep.runner.LOOPS`).
+LOOP_NAMES = ("rom", "mujoco")
 
 #: The columns that key a row (a rerun skips a spec whose key is in the table).
 KEY: tuple[str, ...] = ("loop", "controller", "speed", "force", "direction", "phase",
@@ -56,8 +56,9 @@ class EpisodeSpec:
     options: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        if self.loop not in LOOPS:
-            raise DataError(f"unknown loop {self.loop!r}: expected one of {', '.join(LOOPS)}")
+        if self.loop not in LOOP_NAMES:
+            raise DataError(f"unknown loop {self.loop!r}: expected one of "
+                            f"{', '.join(LOOP_NAMES)}")  # fmt: skip
         if not (isinstance(self.speed, (int, float)) and math.isfinite(self.speed)):
             raise DataError(f"speed must be a finite number, got {self.speed!r}")
         if int(self.recover_by) != self.recover_by or self.recover_by < 1:

@@ -17,8 +17,6 @@ converted to it (:func:`convert` writes the conversion); a sweep does not append
 from __future__ import annotations
 
 import csv
-import functools
-import hashlib
 import io
 import math
 import os
@@ -28,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from stlc.errors import DataError
+from stlc.sources import code_digest  # noqa: F401  (the code column's digest)
 from stlc.sweep.spec import KEY, canonical, number
 
 #: The result columns (empty where a loop has no such figure).
@@ -61,24 +60,6 @@ def fmt(value: Any) -> str:
     if isinstance(value, float):
         return "" if math.isnan(value) else f"{value:.6g}"
     return " ".join(str(value).split())  # one line: a field never holds a newline
-
-
-#: Folders of the package whose sources do not change an episode (they run it, or report it).
-_NOT_IN_DIGEST = ("sweep", "commands")
-
-
-@functools.cache
-def code_digest() -> str:
-    """A digest of the package's sources and specs that episodes depend on (all but the
-    sweep runner's and the commands'): the ``code`` column, 12 hex digits of it."""
-    root = Path(__file__).resolve().parents[1]
-    h = hashlib.sha256()
-    for path in sorted([*root.rglob("*.py"), *root.rglob("*.stl")]):
-        if path.relative_to(root).parts[0] in _NOT_IN_DIGEST:
-            continue
-        h.update(str(path.relative_to(root)).encode())
-        h.update(path.read_bytes())
-    return h.hexdigest()
 
 
 def solve_stats(times: Sequence[float]) -> dict[str, float | None]:

@@ -1,4 +1,4 @@
-"""Push sweeps on the MuJoCo closed loop: the ``mujoco`` loop of :mod:`stlc.sweep`.
+"""The MuJoCo closed loop as the ``mujoco`` loop of the sweep runner (:mod:`stlc.sim.episode`).
 
 A spec's options are the :class:`~stlc.sim.episode.EpisodeConfig` fields other than the
 controller, the speed, the push and the criterion (:func:`specs` fills them all in, so the
