@@ -19,7 +19,7 @@ import pytest
 from stlc.errors import DataError
 from stlc.loco import romsim
 from stlc.loco.alip import RomAlipPlanner
-from stlc.loco.push import Push, PushGrid
+from stlc.loco.push import PAPER_GRID, Push, PushGrid
 from stlc.sweep import report, rom
 from stlc.sweep.executors import Dask, InProcess, Processes
 from stlc.sweep.runner import run_sweep
@@ -102,14 +102,14 @@ def test_the_same_rows_on_every_executor(tmp_path):
 
 
 def test_an_episode_that_raises_is_an_error_row_and_the_sweep_goes_on(tmp_path, monkeypatch):
-    real = romsim.simulate
+    real = rom.simulate
 
     def flaky(planner, push, **kw):
         if push.force == 400.0 and push.direction == 0.0:
             raise RuntimeError("boom")
         return real(planner, push, **kw)
 
-    monkeypatch.setattr(romsim, "simulate", flaky)
+    monkeypatch.setattr(rom, "simulate", flaky)
     s = run_sweep(rom.specs("alip", SMALL), tmp_path / "t.csv", progress=False)
     assert (s.done, s.failed) == (4, 1)
     bad = [r for r in s.rows if r["outcome"] == "error"]
@@ -224,7 +224,7 @@ def _wait_rows(path, n, proc, timeout=120.0):
 @pytest.fixture(scope="module")
 def row_s50(tmp_path_factory):
     """The s = 0.5 row of the paper's grid for ALIP, run uninterrupted."""
-    grid = PushGrid(romsim.PAPER_GRID.forces, romsim.PAPER_GRID.directions, (0.5,))
+    grid = PushGrid(PAPER_GRID.forces, PAPER_GRID.directions, (0.5,))
     path = tmp_path_factory.mktemp("fresh") / "t.csv"
     return run_sweep(rom.specs("alip", grid), path, progress=False).rows
 
@@ -273,9 +273,8 @@ def test_ctrl_c_keeps_every_finished_row(tmp_path):
 def test_workers_that_cannot_start_are_an_error_at_once(tmp_path):
     """A program read from standard input cannot be re-imported by spawned workers."""
     script = textwrap.dedent(f"""
-        from stlc.loco import romsim
-from stlc.sweep import rom
         from stlc.loco.push import PushGrid
+        from stlc.sweep import rom
         from stlc.sweep import run_sweep
         from stlc.sweep.executors import Processes
         run_sweep(rom.specs("alip", PushGrid((80.0,), (0.0, 90.0), (0.5,))),
