@@ -489,7 +489,8 @@ def test_readme_stepping_stones_command_reports_the_stones(tmp_path, capsys):
 
 
 def test_tests_skip_without_the_model_unless_required(tmp_path):
-    env = {**os.environ, "MENAGERIE_ROOT": str(tmp_path)}  # no agility_cassie/ there
+    env = {k: v for k, v in os.environ.items() if k != "STLC_REQUIRE_MODEL"}  # .ci/run sets it
+    env["MENAGERIE_ROOT"] = str(tmp_path)  # no agility_cassie/ there
     test = "tests/test_cassie.py::test_facts_from_the_model"
     args = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-n", "0", test]
     proc = subprocess.run(args, cwd=ROOT, capture_output=True, text=True, env=env)

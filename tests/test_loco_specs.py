@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from stlc.loco.alip import RomAlipPlanner
-from stlc.loco.riemannian import RiemannianBox
+from stlc.loco.riemannian import Margins, RiemannianBox
 from stlc.loco.rom import Y_NAMES, GaitParams, NominalGait, Stance
 from stlc.loco.specs import bind_spec, load_specs, spec_params
 from stlc.loco.stones import Stones
@@ -59,7 +59,8 @@ def test_keyframe_is_the_tolerance_band():
     x[:, 0] = p
     trace = _bind("keyframe").robustness_trace(_signals(x, np.ones(p.size)))
     np.testing.assert_allclose(trace, 1 - np.abs(p) / BOX.keyframe_tol, atol=1e-12)
-    assert BOX.keyframe_tol == pytest.approx(NOM.v_apex * GAIT.T_nom / K)
+    knot_travel = NOM.v_apex * GAIT.T_nom / K  # the CoM's travel in one nominal knot
+    assert BOX.keyframe_tol == pytest.approx(Margins().keyframe * knot_travel)
 
 
 def test_stable_is_the_best_keyframe_of_the_last_step():

@@ -77,11 +77,15 @@ class Margins:
     """Lateral apex offset within [0.71, 1.22] d."""
     zeta_y: float = 0.5
     """Lateral velocity at the keyframe up to ~0.5 w d = 0.21 m/s (lateral apex out of phase)."""
-    keyframe: float = 1.0
+    keyframe: float = 2.5
     """Tolerance of phi_keyframe, |p_com_x| <= tol, as a multiple of the CoM's travel in one
-    nominal knot at the apex, v_apex T_nom / K (11 mm): the literal p_com_x == 0 has robustness
-    -|p_com_x| <= 0 and could never make phi_stable positive. With 1.0 the knot nearest to any
-    apex keeps at least half of the tolerance."""
+    nominal knot at the apex, v_apex T_nom / K (11 mm; 2.5: 28 mm): the literal p_com_x == 0
+    has robustness -|p_com_x| <= 0 and could never make phi_stable positive. The knot nearest
+    to any apex keeps at least 1 - 0.5/2.5 = 0.8 of it. Measured: with 1.0 (half a knot's
+    travel at worst) the keyframe term decided which knot the apex falls on, and the MPC in
+    MuJoCo jumped between plans whose apex knot differed (step durations 0.41 +/- 0.08 s,
+    step lengths +/- 7.6 cm at 0.3 m/s); with 2.5: 0.484 +/- 0.016 s, +/- 1.4 cm. The ROM
+    loop's nominal gait is the same with either (keyframes at rho_riem 0.98)."""
 
     def __post_init__(self) -> None:
         for name in ("sigma_x", "sigma_y"):
