@@ -72,3 +72,32 @@ def test_a_bad_out_directory_is_an_error_before_any_work(tmp_path, capsys):
                          (str(afile / "sub"), "--out")):
         assert main(["sim", "--duration", "1", "--out", out]) == 1
         assert message in capsys.readouterr().err
+
+
+def test_more_bad_input(tmp_path, capsys):
+    try:
+        main(["sim", "--snapshots", "-1", "--out", str(tmp_path)])
+    except SystemExit as stop:
+        assert stop.code == 2 and "whole number >= 0" in capsys.readouterr().err
+    else:
+        raise AssertionError("--snapshots -1 was accepted")
+    assert main(["sim", "--push", "", "--out", str(tmp_path)]) == 2
+    assert "got an empty string" in capsys.readouterr().err
+    assert main(["sim", "--sweep", "--video", "x.mp4", "--out", str(tmp_path)]) == 2
+    assert "--video renders one episode" in capsys.readouterr().err
+    # an episode that cannot start (no initial pose for 5 m/s) is a verdict with its files
+    out = tmp_path / "fast"
+    assert main(["sim", "--speed", "-5", "--duration", "0.1", "--out", str(out)]) == 1
+    assert "alip: ik: initial pose" in capsys.readouterr().out
+    assert (out / "log.csv").read_text().strip() == ",".join(LOG_COLUMNS)
+
+
+def test_a_planner_episode_reports_its_planning(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["sim", "--controller", "rom-alip", "--duration", "0.5", "--speed", "0.3",
+                 "--latency", "0.01", "--snapshots", "0", "--out", str(out)]) == 0  # fmt: skip
+    printed = capsys.readouterr().out
+    planning = json.loads((out / "summary.json").read_text())["planning"]
+    # a re-plan every 10 ms (the latency) over 0.5 s, but none in the last 40 ms of each step
+    assert 30 <= planning["plans"] <= 51 and planning["solve_median"] == 0.01
+    assert f"planning: {planning['plans']:.0f} plans, solve median 10.0 ms" in printed

@@ -57,6 +57,16 @@ def _workers(text: str) -> int:
     return n
 
 
+def _count(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = -1
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}")
+    return n
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--controller", default="alip", metavar="NAME",
                    help="planner: alip (the baseline, default), rom-alip (the ROM planner "
@@ -80,8 +90,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "(default: 2, the paper's)")  # fmt: skip
     p.add_argument("--out", default="sim_out", metavar="DIR",
                    help="output directory (default: sim_out)")  # fmt: skip
-    p.add_argument("--snapshots", type=int, default=4, metavar="N",
+    p.add_argument("--snapshots", type=_count, default=4, metavar="N",
                    help="rendered frames to write (default: 4; 0 for none)")  # fmt: skip
+    p.add_argument("--video", metavar="FILE.mp4",
+                   help="also render the episode as an MP4 video (offscreen GL; needs pip "
+                        "install 'stlc[video]')")  # fmt: skip
     p.add_argument("--sweep", action="store_true",
                    help="run the push grid instead of one episode (needs --speed > 0)")  # fmt: skip
     p.add_argument("--forces", type=_floats, metavar="LIST",
@@ -127,6 +140,10 @@ def run(args: argparse.Namespace) -> int:
                  "dask", "scheduler", "walk_in") if getattr(args, n) not in (None, False)]
         if given:
             return _usage(f"{', '.join(given)} only apply to --sweep")
+    elif args.video:
+        return _usage("--video renders one episode, not a --sweep")
+    if args.push is not None and not args.push.strip():
+        return _usage("--push: expected F@DEG:PHASE, e.g. 100@270:0.5, got an empty string")
     # offscreen rendering for the snapshots: EGL unless the user chose a GL backend
     if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
         os.environ["MUJOCO_GL"] = "egl"
@@ -155,9 +172,19 @@ def run(args: argparse.Namespace) -> int:
         f"walked {s['distance']:.2f} m in {result.sim_time:.2f} s (mean {s['mean_speed']:.3f} "
         f"m/s, {s['steps']} steps); real-time factor {result.rtf:.2f}"
     )
+    p = result.planning.summary()
+    if p["plans"]:
+        print(f"planning: {p['plans']:.0f} plans, solve median {1e3 * p['solve_median']:.1f} ms "
+              f"(p90 {1e3 * p['solve_p90']:.1f}, max {1e3 * p['solve_max']:.1f}), plan age "
+              f"median {1e3 * p['age_median']:.1f} ms (max {1e3 * p['age_max']:.1f}), "
+              f"{p['dropped']:.0f} dropped")  # fmt: skip
     for note in notes:
         print(note)
     print(f"wrote {args.out}/: log.csv steps.csv summary.json top.png height.png phase.png")
+    if args.video:
+        from stlc.sim.report import render_video
+
+        print(render_video(result, args.video))
     return 0 if result.outcome.success else 1
 
 

@@ -62,12 +62,13 @@ def summary(result: EpisodeResult) -> dict[str, object]:
         "sim_time_s": result.sim_time,
         "wall_time_s": result.wall_time,
         "real_time_factor": result.rtf,
+        "planning": result.planning.summary(),
     }
 
 
 def write_log(result: EpisodeResult, path: str) -> None:
     """The episode log as CSV."""
-    cols = [result.log[c] for c in LOG_COLUMNS]
+    cols = [result.log.get(c, np.zeros(0)) for c in LOG_COLUMNS]  # empty: failed at t = 0
     with open(path, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(LOG_COLUMNS)
