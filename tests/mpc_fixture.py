@@ -35,13 +35,6 @@ PLANS = FIXTURES / "mpc_plans.npz"
 GRID_CSV = FIXTURES / "rom_grid.csv"
 BACKENDS = ("smooth", "mip")
 
-
-def _recorded_margins() -> Any:
-    """The Riemannian margins the fixture was recorded with (the keyframe tolerance was 1.0
-    knot's travel then; its default is 2.5 since)."""
-    from stlc.loco.riemannian import Margins
-
-    return Margins(keyframe=1.0)
 #: Columns of the grid rows compared (every CSV column but the wall-clock solve time).
 GRID_FIELDS = ("planner", "force", "direction", "phase", "recovered", "reason", "first_inside",
                "rho_step2", "rho_last", "min_reach_margin", "n_solves", "fallbacks")
@@ -119,12 +112,11 @@ def planner(backend: str, kind: str) -> Any:
     from stlc.loco.stones import Stones
 
     if kind == "stones":
-        return StlMpc(backend=backend, stones=Stones.scenario(seed=2, n=6, start=(0.0, 0.15)),
-                      margins=_recorded_margins())
+        return StlMpc(backend=backend, stones=Stones.scenario(seed=2, n=6, start=(0.0, 0.15)))
     if kind == "collision":
         return StlMpc(backend=backend, collision=CollisionModel.load().casadi("left"),
-                      collision_form="exact", margins=_recorded_margins())
-    return StlMpc(backend=backend, margins=_recorded_margins())
+                      collision_form="exact")
+    return StlMpc(backend=backend)
 
 
 def solve_case(mpc: Any, case: Case) -> tuple[Any, Any]:
@@ -163,8 +155,7 @@ def grid_rows(planner_name: str) -> list[dict[str, str]]:
     from stlc.loco.mpc import StlMpc
     from stlc.loco.romsim import simulate
 
-    planner = (RomAlipPlanner() if planner_name == "alip"
-               else StlMpc(backend="smooth", margins=_recorded_margins()))
+    planner = RomAlipPlanner() if planner_name == "alip" else StlMpc(backend="smooth")
 
     def num(v: float | None) -> str:
         return "" if v is None else f"{v:.4f}"

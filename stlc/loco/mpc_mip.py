@@ -14,8 +14,12 @@ imposed on the variables so that M is valid), but the predicates that are not li
 signals -- sigma, zeta (products of CoM position and velocity), the reach (a square) and the
 inner-side branch (side * p_com_y, linear because side is data) -- are linearised at the warm
 start's signals, as is the collision function (its CasADi Jacobian) when given. The input cost
-is w * sum |u| (an L1 norm keeps the program a MILP for HiGHS; the paper's squared norm would
-make it a MIQP that only SCIP solves). ``rho`` of the plan is the MILP's (linearised)
+is w * (sum |u| + sum |u_{k+1} - u_k| of the swing foot's horizontal velocity within each
+step): an L1 norm keeps the program a MILP for HiGHS (the paper's squared norm would make it a
+MIQP that only SCIP solves), but sum |u| alone is the same for every monotone swing path and
+the LP's vertex put the whole swing into the last knot (6 m/s; the foot then sprinted at
+touchdown in MuJoCo and the robot fell within 0.22 s); the difference term picks the uniform
+speed the smooth backend's squared norm gives. ``rho`` of the plan is the MILP's (linearised)
 robustness; ``rho_check`` the exact monitor's.
 
 Options (``StlMpc(options=...)``): ``T0_offsets`` (default ``T0_OFFSETS``), ``encoding``
@@ -121,8 +125,17 @@ class Backend:
         return Result(dataclasses.replace(best[1], message=message), message)
 
     def _score(self, plan: LocoPlan) -> float:
-        """The exact objective: rho_check - w sum |u|."""
-        return self.problem.check(plan) - self.problem.w * float(np.abs(plan.u).sum())
+        """The exact objective: rho_check - the input cost."""
+        u = plan.u.reshape(-1, N_INPUT)
+        return self.problem.check(plan) - self._cost(u, lambda e: float(np.abs(e).sum()))
+
+    def _cost(self, U: Any, abs_sum: Callable[[Any], Any]) -> Any:
+        """The input cost (module docstring) of the (S K, 3) inputs, numpy or cvxpy, with
+        ``abs_sum`` the sum of absolute values of that kind."""
+        K, S = self.K, self.S
+        step = np.eye(K - 1, K, 1) - np.eye(K - 1, K)  # u_{k+1} - u_k within a step
+        diff = np.kron(np.eye(S), step)
+        return self.problem.w * (abs_sum(U) + abs_sum(diff @ U[:, :2]))
 
     def _milp(
         self,
@@ -175,7 +188,7 @@ class Backend:
             bounds={s: b for s, b in bounds.items() if s in used},
             linearize_at={s: at[s] for s in used},
         )
-        objective = cp.Maximize(enc.rho - self.problem.w * cp.sum(cp.abs(U)))
+        objective = cp.Maximize(enc.rho - self._cost(U, lambda e: cp.sum(cp.abs(e))))
         problem = cp.Problem(objective, cons + enc.constraints)
         out = run(problem, self.solver, self.time_limit, solver_options=self.solver_options)
         self.build_time = time.perf_counter() - start
