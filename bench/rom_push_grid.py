@@ -9,6 +9,10 @@ and the largest recovered force per direction and phase, and writes the report o
 
     python bench/rom_push_grid.py --planner alip --planner smooth-mpc --out out/rom_push
 
+``--collision`` gives the STL-MPC the self-collision constraint (7) with the shipped MLPs;
+``--random N --seed S`` replaces the grid by N pushes drawn at random (forces 100-350 N, any
+direction, phases 0-0.8: the off-grid check of issue 13).
+
 (from a source checkout without an install: prefix PYTHONPATH=.)
 """
 
@@ -19,7 +23,7 @@ import sys
 from pathlib import Path
 
 from stlc.errors import StlcError
-from stlc.loco.push import PAPER_GRID, PushGrid
+from stlc.loco.push import PAPER_GRID, PushGrid, random_pushes
 from stlc.sweep import report
 from stlc.sweep.executors import default_workers, make_executor
 from stlc.sweep.rom import ROM_PLANNERS, specs
@@ -37,13 +41,22 @@ def main() -> int:
     ap.add_argument("--scheduler", help="on the Dask scheduler at this address")
     ap.add_argument("--phases", type=lambda s: tuple(float(x) for x in s.split(",")),
                     default=PAPER_GRID.phases, help="phases of the grid (default: the paper's)")
+    ap.add_argument("--collision", action="store_true",
+                    help="the STL-MPC with the self-collision MLPs (constraint 7)")
+    ap.add_argument("--random", type=int, metavar="N",
+                    help="N random pushes (100-350 N, any direction, phases 0-0.8) instead")
+    ap.add_argument("--seed", type=int, default=0, help="seed of --random")
     args = ap.parse_args()
     names = args.planner or sorted(ROM_PLANNERS)
-    grid = PushGrid(PAPER_GRID.forces, PAPER_GRID.directions, args.phases)
+    grid = (random_pushes(args.random, args.seed) if args.random
+            else PushGrid(PAPER_GRID.forces, PAPER_GRID.directions, args.phases))
+    collision = {"collision": True} if args.collision else {}
     path = args.out / "rom_push_grid.csv"
     executor = make_executor(args.workers, args.dask, args.scheduler)
     try:
-        summary = run_sweep([s for name in names for s in specs(name, grid)], path, executor)
+        grid_specs = [s for name in names
+                      for s in specs(name, grid, **({} if name == "alip" else collision))]
+        summary = run_sweep(grid_specs, path, executor)
     finally:
         executor.close()
     print(report.counts_table(summary.rows))

@@ -26,3 +26,19 @@ def test_paper_grid():
     assert PAPER_GRID.forces == (80, 120, 160, 200, 240, 280, 320, 360, 400)
     assert PAPER_GRID.directions == tuple(range(0, 331, 30))
     assert len({(c.force, c.direction, c.phase) for c in cases}) == 432
+
+
+def test_random_pushes_are_seeded_and_in_range():
+    from stlc.loco.push import random_pushes
+
+    pushes = random_pushes(200, seed=7)
+    assert [str(p) for p in pushes] == [str(p) for p in random_pushes(200, seed=7)]
+    assert [str(p) for p in pushes] != [str(p) for p in random_pushes(200, seed=8)]
+    forces = np.array([p.force for p in pushes])
+    directions = np.array([p.direction for p in pushes])
+    phases = np.array([p.phase for p in pushes])
+    assert forces.min() >= 100 and forces.max() <= 350 and np.ptp(forces) > 200
+    assert directions.min() >= 0 and directions.max() < 360 and np.ptp(directions) > 300
+    assert phases.min() >= 0 and phases.max() <= 0.8 and np.ptp(phases) > 0.6
+    with pytest.raises(DataError, match="n >= 1"):
+        random_pushes(0, seed=1)

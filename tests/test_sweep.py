@@ -312,3 +312,15 @@ def test_rows_record_their_code_and_a_rerun_says_when_it_keeps_others(tmp_path, 
     again = run_sweep(specs, path, progress=False)
     assert again.skipped == 4 and "2 of the rows kept were computed by other code" in \
         capsys.readouterr().err
+
+
+def test_the_rom_stl_mpc_option_collision_loads_the_shipped_mlps():
+    import numpy as np
+
+    from stlc.loco.collision import CollisionModel
+    from stlc.sweep.rom import ROM_PLANNERS
+
+    x = np.array([0.0, -0.12, 0.8, 0.3, 0.0, 0.0, 0.1, -0.25, 0.05])
+    with_mlps = ROM_PLANNERS["smooth-mpc"](collision=True)
+    np.testing.assert_allclose(with_mlps.collision(x), CollisionModel.load()(x))
+    assert ROM_PLANNERS["mip-mpc"]().collision is None

@@ -90,3 +90,15 @@ PAPER_GRID = PushGrid(
     directions=tuple(float(d) for d in range(0, 360, 30)),
     phases=(0.0, 0.25, 0.5, 0.75),
 )
+
+
+def random_pushes(n: int, seed: int, forces: tuple[float, float] = (100.0, 350.0),
+                  phases: tuple[float, float] = (0.0, 0.8)) -> list[Push]:  # fmt: skip
+    """``n`` pushes drawn uniformly (force in ``forces`` N, any direction, phase in ``phases``),
+    rounded to 1 N, 1 deg and 0.01 of the step so that their rows read like the grid's."""
+    if n < 1:
+        raise DataError(f"random pushes: expected n >= 1, got {n}")
+    rng = np.random.default_rng(seed)
+    return [Push(force=round(float(rng.uniform(*forces))),
+                 direction=round(float(rng.uniform(0.0, 360.0))) % 360,
+                 phase=round(float(rng.uniform(*phases)), 2)) for _ in range(n)]  # fmt: skip

@@ -23,10 +23,13 @@ from stlc.sweep.table import solve_stats
 
 
 def _stl_mpc(backend: str) -> Callable[..., Planner]:
-    def make(**kw: Any) -> Planner:
+    def make(collision: bool = False, **kw: Any) -> Planner:
+        """``collision``: constraint (7) with the shipped self-collision MLPs."""
+        from stlc.loco.collision import CollisionModel
         from stlc.loco.mpc import StlMpc
 
-        return StlMpc(backend=backend, **kw)
+        return StlMpc(backend=backend, collision=CollisionModel.load() if collision else None,
+                      **kw)  # fmt: skip
 
     return make
 
