@@ -3,6 +3,8 @@
 import csv
 import json
 
+import pytest
+
 from stlc.cli import main
 from stlc.sim.episode import LOG_COLUMNS
 
@@ -84,7 +86,7 @@ def test_more_bad_input(tmp_path, capsys):
     assert main(["sim", "--push", "", "--out", str(tmp_path)]) == 2
     assert "got an empty string" in capsys.readouterr().err
     assert main(["sim", "--sweep", "--video", "x.mp4", "--out", str(tmp_path)]) == 2
-    assert "--video renders one episode" in capsys.readouterr().err
+    assert "--video applies to one episode" in capsys.readouterr().err
     # an episode that cannot start (no initial pose for 5 m/s) is a verdict with its files
     out = tmp_path / "fast"
     assert main(["sim", "--speed", "-5", "--duration", "0.1", "--out", str(out)]) == 1
@@ -101,3 +103,14 @@ def test_a_planner_episode_reports_its_planning(tmp_path, capsys):
     # a re-plan every 10 ms (the latency) over 0.5 s, but none in the last 40 ms of each step
     assert 30 <= planning["plans"] <= 51 and planning["solve_median"] == 0.01
     assert f"planning: {planning['plans']:.0f} plans, solve median 10.0 ms" in printed
+
+
+def test_a_pushed_episode_stops_at_its_verdict_unless_full(tmp_path, capsys):
+    argv = ["sim", "--speed", "0.3", "--push", "80@270:0.5", "--push-after", "1",
+            "--duration", "6", "--latency", "0.0005", "--snapshots", "0"]  # fmt: skip
+    assert main([*argv, "--out", str(tmp_path / "a")]) == 0
+    stopped = json.loads((tmp_path / "a" / "summary.json").read_text())
+    assert stopped["outcome"] == "recovered" and stopped["sim_time_s"] < 4.0
+    assert main([*argv, "--full", "--out", str(tmp_path / "b")]) == 0
+    full = json.loads((tmp_path / "b" / "summary.json").read_text())
+    assert full["outcome"] == "recovered" and full["sim_time_s"] == pytest.approx(6.0)

@@ -85,6 +85,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="when a plan reaches the controller after its estimate: 'cpu' (its "
                         "solve's CPU time, the default for one episode), 'wall', or a fixed "
                         "number of seconds (required by --sweep: reproducible rows)")  # fmt: skip
+    p.add_argument("--full", action="store_true",
+                   help="a pushed episode: keep walking after the verdict, to --duration "
+                        "(default: stop at the verdict, as sweeps do)")  # fmt: skip
     p.add_argument("--recovery-steps", type=int, default=2, metavar="N",
                    help="steps after the pushed one by which the gait must be steady again "
                         "(default: 2, the paper's)")  # fmt: skip
@@ -140,8 +143,9 @@ def run(args: argparse.Namespace) -> int:
                  "dask", "scheduler", "walk_in") if getattr(args, n) not in (None, False)]
         if given:
             return _usage(f"{', '.join(given)} only apply to --sweep")
-    elif args.video:
-        return _usage("--video renders one episode, not a --sweep")
+    elif args.video or args.full:
+        return _usage(f"{'--video' if args.video else '--full'} applies to one episode, not a "
+                      "--sweep")  # fmt: skip
     if args.push is not None and not args.push.strip():
         return _usage("--push: expected F@DEG:PHASE, e.g. 100@270:0.5, got an empty string")
     # offscreen rendering for the snapshots: EGL unless the user chose a GL backend
@@ -157,7 +161,8 @@ def run(args: argparse.Namespace) -> int:
     latency = {} if args.latency is None else {"latency": args.latency}
     config = EpisodeConfig(
         controller=args.controller, duration=args.duration, speed=args.speed, push=push,
-        push_after=args.push_after, recovery_steps=args.recovery_steps, **latency,
+        push_after=args.push_after, recovery_steps=args.recovery_steps,
+        stop_when_decided=push is not None and not args.full, **latency,
     )  # fmt: skip
     _output_dir(args.out)
     if args.sweep:
