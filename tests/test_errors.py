@@ -79,7 +79,7 @@ def test_at_least_fifteen_distinct_semantic_errors():
         with pytest.raises(SpecError) as err:
             stlc.parse(BASE + body).formula(None, **params)
         sites.add(_raise_site(err.value))
-    assert all(site[0].endswith(("bind.py", "grammar.py")) for site in sites), sites
+    assert all(site[0].endswith(("bind.py", "spec.py", "grammar.py")) for site in sites), sites
     assert len(sites) >= 15, sorted(sites)
 
 

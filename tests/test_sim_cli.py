@@ -70,7 +70,7 @@ def test_report_of_a_results_table(tmp_path, capsys):
 def test_a_bad_out_directory_is_an_error_before_any_work(tmp_path, capsys):
     afile = tmp_path / "afile"
     afile.write_text("x")
-    for out, message in ((str(afile), "not a directory"), ("", "empty path"),
+    for out, message in ((str(afile), "not a folder"), ("", "folder name is empty"),
                          (str(afile / "sub"), "--out")):
         assert main(["sim", "--duration", "1", "--out", out]) == 1
         assert message in capsys.readouterr().err

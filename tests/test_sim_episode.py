@@ -12,7 +12,8 @@ from stlc.errors import DataError
 from stlc.loco.push import Push
 from stlc.loco.rom import GaitParams
 from stlc.sim.alip import AlipPlanner
-from stlc.sim.episode import EpisodeConfig, _Checks, run_episode
+from stlc.sim.checks import Checks
+from stlc.sim.episode import EpisodeConfig, run_episode
 from stlc.sim.scene import Scene
 
 
@@ -129,7 +130,8 @@ def test_an_unreachable_swing_target_is_an_ik_outcome():
 def test_failure_checks_name_what_happened():
     scene = Scene()
     m, d, r = scene.model, scene.data, scene.robot
-    checks = _Checks(scene, EpisodeConfig())
+    config = EpisodeConfig()
+    checks = Checks(scene, config.pelvis_min, config.joint_tolerance)
     scene.reset_on_gait(GaitParams(mass=r.mass, v_nom=0.3))
     assert checks.fall(None) is None and checks.self_collision() is None
     assert checks.joint_limit() is None and not checks.diverged()

@@ -16,6 +16,8 @@ import argparse
 import os
 import sys
 
+from stlc.commands.options import natural_int, positive_int, writable_dir
+
 HELP = "walk Cassie in MuJoCo (a planner + the whole-body controller), optionally pushed"
 
 #: The paper's grid (stlc.loco.push.PAPER_GRID), as the sweep options' defaults.
@@ -47,26 +49,6 @@ def _latency(text: str) -> str | float:
         raise argparse.ArgumentTypeError(str(err)) from None
 
 
-def _workers(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        n = 0
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"expected a number of workers >= 1, got {text!r}")
-    return n
-
-
-def _count(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        n = -1
-    if n < 0:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}")
-    return n
-
-
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--controller", default="alip", metavar="NAME",
                    help="planner: alip (the baseline, default), rom-alip (the ROM planner "
@@ -93,7 +75,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "(default: 2, the paper's)")  # fmt: skip
     p.add_argument("--out", default="sim_out", metavar="DIR",
                    help="output directory (default: sim_out)")  # fmt: skip
-    p.add_argument("--snapshots", type=_count, default=4, metavar="N",
+    p.add_argument("--snapshots", type=natural_int, default=4, metavar="N",
                    help="rendered frames to write (default: 4; 0 for none)")  # fmt: skip
     p.add_argument("--video", metavar="FILE.mp4",
                    help="also render the episode as an MP4 video (offscreen GL; needs pip "
@@ -106,7 +88,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help=f"sweep directions, degrees (default: {_DIRECTIONS})")  # fmt: skip
     p.add_argument("--phases", type=_floats, metavar="LIST",
                    help=f"sweep phases of the left-stance step (default: {_PHASES})")  # fmt: skip
-    p.add_argument("--workers", type=_workers, metavar="N",
+    p.add_argument("--workers", type=positive_int, metavar="N",
                    help="worker processes for --sweep (default: the core count)")  # fmt: skip
     p.add_argument("--dask", action="store_true",
                    help="run --sweep on a Dask LocalCluster of --workers processes (needs "
@@ -116,20 +98,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--walk-in", action="store_true",
                    help="--sweep: walk every pushed episode in from the start instead of "
                         "starting it from a snapshot of the walk (the same results)")  # fmt: skip
-
-
-def _output_dir(path: str) -> None:
-    """Create the output directory before any work (a bad one is a one-line error)."""
-    from stlc.errors import DataError
-
-    if not path:
-        raise DataError("--out: an empty path is not a directory")
-    if os.path.exists(path) and not os.path.isdir(path):
-        raise DataError(f"--out {path}: not a directory")
-    try:
-        os.makedirs(path, exist_ok=True)
-    except OSError as err:
-        raise DataError(f"--out {path}: {err.strerror}") from None
 
 
 def _usage(message: str) -> int:
@@ -164,7 +132,7 @@ def run(args: argparse.Namespace) -> int:
         push_after=args.push_after, recovery_steps=args.recovery_steps,
         stop_when_decided=push is not None and not args.full, **latency,
     )  # fmt: skip
-    _output_dir(args.out)
+    writable_dir(args.out)
     if args.sweep:
         return _sweep(args, config)
     from stlc.sim.report import write_episode

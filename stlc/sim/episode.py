@@ -28,11 +28,11 @@ the verdict is known when ``stop_when_decided`` is set (the push sweeps). The ve
 :func:`stlc.loco.romsim.recovery_verdict`, the ROM loop's.
 
 The loop (:class:`_Loop`) is in parts: the push (:class:`_Push`), the failure checks
-(:class:`_Checks`), the step records with their keyframes and the verdict (:class:`_Steps`) and
-the log (:class:`_Log`). :func:`walk_to_push` walks a pushed configuration up to the pushed
-step once and returns a :class:`~stlc.sim.snapshot.Snapshot`, from which :func:`run_episode`
-starts every push of those settings (the same episode, bit for bit). Sweeps over many
-episodes are :mod:`stlc.sweep`'s.
+(:class:`stlc.sim.checks.Checks`), the step records with their keyframes and the verdict
+(:class:`_Steps`) and the log (:class:`_Log`). :func:`walk_to_push` walks a pushed
+configuration up to the pushed step once and returns a :class:`~stlc.sim.snapshot.Snapshot`,
+from which :func:`run_episode` starts every push of those settings (the same episode, bit for
+bit). Sweeps over many episodes are :mod:`stlc.sweep`'s.
 """
 
 from __future__ import annotations
@@ -52,7 +52,8 @@ from stlc.loco.reference import GaitReference
 from stlc.loco.riemannian import RiemannianBox
 from stlc.loco.rom import GaitParams, Stance
 from stlc.loco.romsim import JUDGED_STEPS, recovery_verdict
-from stlc.sim.cassie import PAIRS, SIDES
+from stlc.sim.cassie import SIDES
+from stlc.sim.checks import Checks
 from stlc.sim.estimator import Estimator, RomEstimate, StepClock
 from stlc.sim.ik import IKError
 from stlc.sim.planners import PLANNERS
@@ -65,13 +66,6 @@ from stlc.sim.wbc import WholeBodyController
 #: Time (s) a pushed episode needs after ``push_after`` to reach its verdict: up to two steps
 #: until the pushed left-stance step begins, then that step and four more.
 PUSH_VERDICT_TIME = 3.0
-
-_BAD_STATE = (
-    mujoco.mjtWarning.mjWARN_BADQACC,
-    mujoco.mjtWarning.mjWARN_BADQPOS,
-    mujoco.mjtWarning.mjWARN_BADQVEL,
-)
-
 
 @dataclass(frozen=True)
 class EpisodeConfig:
@@ -233,56 +227,6 @@ def _rpy(rot: np.ndarray) -> tuple[float, float, float]:
     )
 
 
-class _Checks:
-    """The failure checks on the scene's current state."""
-
-    def __init__(self, scene: Scene, config: EpisodeConfig) -> None:
-        m = scene.model
-        self.scene, self.config = scene, config
-        self.limited = [
-            (m.joint(j).name, m.jnt_qposadr[j], *m.jnt_range[j])
-            for j in range(m.njnt)
-            if m.jnt_limited[j] and m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE
-        ]
-        self.warnings = self._warning_count()
-
-    def _warning_count(self) -> int:
-        return sum(self.scene.data.warning[w].number for w in _BAD_STATE)
-
-    def diverged(self, full: bool = True) -> bool:
-        """MuJoCo's bad-state warnings (set, with a reset of the data, the moment the state goes
-        non-finite); with ``full`` also a finiteness check of qpos and qvel."""
-        if self._warning_count() > self.warnings:
-            return True
-        d = self.scene.data
-        return full and not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all())
-
-    def fall(self, fall_contact: str | None) -> str | None:
-        if fall_contact is not None:
-            return f"fall: {fall_contact} touched the ground"
-        z = self.scene.data.xpos[self.scene.robot.pelvis][2]
-        if z < self.config.pelvis_min:
-            return f"fall: pelvis at {z:.2f} m, below {self.config.pelvis_min} m"
-        return None
-
-    def self_collision(self) -> str | None:
-        dist = self.scene.robot.pair_distances(self.scene.data)
-        i = int(np.argmin(dist))
-        if dist[i] > 0:
-            return None
-        return f"self-collision: {PAIRS[i]} (distance {dist[i] * 1e3:.1f} mm)"
-
-    def joint_limit(self) -> str | None:
-        q, tol = self.scene.data.qpos, self.config.joint_tolerance
-        for name, adr, lo, hi in self.limited:
-            if q[adr] < lo - tol or q[adr] > hi + tol:
-                return (
-                    f"joint-limit: {name} at {math.degrees(q[adr]):.1f} deg, range "
-                    f"[{math.degrees(lo):.1f}, {math.degrees(hi):.1f}]"
-                )
-        return None
-
-
 def make_planner(config: EpisodeConfig, gait: GaitParams):
     """The planner named by ``config.controller`` for the commanded speed."""
     return PLANNERS[config.controller](gait, (config.speed, 0.0))
@@ -406,7 +350,7 @@ class _Loop:
         self.clock = StepClock(Stance.LEFT, float(d.time), gait.T_nom)
         self.estimator = Estimator(scene, self.clock)
         self.wbc = WholeBodyController(scene)
-        self.checks = _Checks(scene, config)
+        self.checks = Checks(scene, config.pelvis_min, config.joint_tolerance)
         self.push = _Push(scene, config)
         self.steps = _Steps(config, gait, scene.robot.foot_point(d, "left"), float(d.time))
         self.log = _Log()

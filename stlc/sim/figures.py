@@ -15,6 +15,7 @@ import numpy as np
 
 from stlc.sim.cassie import PAIRS
 from stlc.sim.episode import EpisodeResult
+from stlc.sim.report import draw_push
 
 
 @dataclass(frozen=True)
@@ -86,15 +87,7 @@ def plot_crossed(pushed: EpisodeResult, unpushed: EpisodeResult, trace: Collisio
                 top.plot(f[:, 0], f[:, 1], mark, ms=7 if label == "pushed" else 5, ls="none",
                          mfc="none" if label == "unpushed" else None,
                          label=f"{side.lower()} foot, {label}")  # fmt: skip
-    if pushed.push_time is not None:
-        L = pushed.log
-        i = min(int(np.searchsorted(L["t"], pushed.push_time)), L["t"].size - 1)
-        p = pushed.config.push
-        v = p.vector(float(L["yaw"][i])) / max(p.force, 1e-9) * 0.3
-        top.annotate("", xy=(L["com_x"][i] + v[0], L["com_y"][i] + v[1]),
-                     xytext=(L["com_x"][i], L["com_y"][i]),
-                     arrowprops={"arrowstyle": "->", "color": "red", "lw": 2})  # fmt: skip
-        top.plot([], [], color="red", label=f"push {p}")
+    draw_push(top, pushed)
     top.set_aspect("equal", adjustable="datalim")
     top.set_xlabel("x (m)")
     top.set_ylabel("y (m)")

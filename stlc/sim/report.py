@@ -100,6 +100,20 @@ def _plt():
     return plt
 
 
+def draw_push(ax, result: EpisodeResult) -> None:
+    """The push as a red arrow (0.3 m long, in its direction) from the CoM where it began."""
+    if result.push_time is None:
+        return
+    L = result.log
+    i = min(int(np.searchsorted(L["t"], result.push_time)), L["t"].size - 1)
+    p = result.config.push
+    v = p.vector(float(L["yaw"][i])) / max(p.force, 1e-9) * 0.3
+    ax.annotate("", xy=(L["com_x"][i] + v[0], L["com_y"][i] + v[1]),
+                xytext=(L["com_x"][i], L["com_y"][i]),
+                arrowprops={"arrowstyle": "->", "color": "red", "lw": 2})  # fmt: skip
+    ax.plot([], [], color="red", label=f"push {p}")
+
+
 def plot_top(result: EpisodeResult, path: str) -> None:
     """CoM path and footholds from above; the push as an arrow at the CoM where it began."""
     plt = _plt()
@@ -110,15 +124,7 @@ def plot_top(result: EpisodeResult, path: str) -> None:
         f = np.array([s.foothold for s in result.steps if s.stance.name == side])
         if f.size:
             ax.plot(f[:, 0], f[:, 1], mark, ms=7, ls="none", label=f"{side.lower()} foothold")
-    if result.push_time is not None:
-        i = int(np.searchsorted(L["t"], result.push_time))
-        i = min(i, L["t"].size - 1)
-        p = result.config.push
-        v = p.vector(float(L["yaw"][i])) / max(p.force, 1e-9) * 0.3
-        ax.annotate("", xy=(L["com_x"][i] + v[0], L["com_y"][i] + v[1]),
-                    xytext=(L["com_x"][i], L["com_y"][i]),
-                    arrowprops={"arrowstyle": "->", "color": "red", "lw": 2})  # fmt: skip
-        ax.plot([], [], color="red", label=f"push {p}")
+    draw_push(ax, result)
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
