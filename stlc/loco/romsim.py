@@ -190,6 +190,11 @@ def simulate(
         log.store(ep)
         return ep
 
+    def out_of_reach(x: np.ndarray) -> bool:
+        """Record the reach margin of state ``x``; whether the CoM left the reach."""
+        ep.min_reach_margin = min(ep.min_reach_margin, g.reach - math.hypot(x[0], x[1]))
+        return math.hypot(x[0], x[1]) > g.reach
+
     while step <= steps_after:
         try:
             plan = planner.solve(x.copy(), stance, elapsed, foot=foot.copy())
@@ -227,9 +232,7 @@ def simulate(
                 ep.keyframes.append(Keyframe(step, stance, t + a + tau, xk,
                                              float(box.rho(xk, stance))))
             log.add(t + b, step, x, foot, stance)
-            margin = g.reach - math.hypot(x[0], x[1])
-            ep.min_reach_margin = min(ep.min_reach_margin, margin)
-            if margin < 0:
+            if out_of_reach(x):
                 return fail(f"reach: the CoM is {math.hypot(x[0], x[1]):.3f} m from the "
                             f"stance foot (reach {g.reach:.3f} m) at t = {t + b:.3f} s, "
                             f"step {step}")
@@ -243,9 +246,7 @@ def simulate(
             step += 1
             elapsed = 0.0
             log.add(t, step, x, foot, stance)
-            margin = g.reach - math.hypot(x[0], x[1])
-            ep.min_reach_margin = min(ep.min_reach_margin, margin)
-            if margin < 0:
+            if out_of_reach(x):
                 return fail(f"reach: the new stance foot lands {math.hypot(x[0], x[1]):.3f} m "
                             f"from the CoM (reach {g.reach:.3f} m) at t = {t:.3f} s, "
                             f"step {step}")
