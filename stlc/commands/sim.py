@@ -67,6 +67,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="when a plan reaches the controller after its estimate: 'cpu' (its "
                         "solve's CPU time, the default for one episode), 'wall', or a fixed "
                         "number of seconds (required by --sweep: reproducible rows)")  # fmt: skip
+    p.add_argument("--stones", type=natural_int, metavar="SEED",
+                   help="walk over seeded stepping stones (an STL-MPC controller; the paper's "
+                        "Fig. 7a): every foothold must be on a stone")  # fmt: skip
     p.add_argument("--full", action="store_true",
                    help="a pushed episode: keep walking after the verdict, to --duration "
                         "(default: stop at the verdict, as sweeps do)")  # fmt: skip
@@ -111,9 +114,11 @@ def run(args: argparse.Namespace) -> int:
                  "dask", "scheduler", "walk_in") if getattr(args, n) not in (None, False)]
         if given:
             return _usage(f"{', '.join(given)} only apply to --sweep")
-    elif args.video or args.full:
-        return _usage(f"{'--video' if args.video else '--full'} applies to one episode, not a "
-                      "--sweep")  # fmt: skip
+    else:
+        given = [f"--{n}" for n in ("video", "full", "stones") if getattr(args, n) not in
+                 (None, False)]  # fmt: skip
+        if given:
+            return _usage(f"{', '.join(given)}: one episode only, not a --sweep")
     if args.push is not None and not args.push.strip():
         return _usage("--push: expected F@DEG:PHASE, e.g. 100@270:0.5, got an empty string")
     # offscreen rendering for the snapshots: EGL unless the user chose a GL backend
@@ -130,12 +135,12 @@ def run(args: argparse.Namespace) -> int:
     config = EpisodeConfig(
         controller=args.controller, duration=args.duration, speed=args.speed, push=push,
         push_after=args.push_after, recovery_steps=args.recovery_steps,
-        stop_when_decided=push is not None and not args.full, **latency,
+        stop_when_decided=push is not None and not args.full, stones=args.stones, **latency,
     )  # fmt: skip
     writable_dir(args.out)
     if args.sweep:
         return _sweep(args, config)
-    from stlc.sim.report import write_episode
+    from stlc.sim.report import stones_rho, write_episode
 
     result = run_episode(config, progress=True)
     notes = write_episode(result, args.out, snapshots=args.snapshots)
@@ -151,6 +156,10 @@ def run(args: argparse.Namespace) -> int:
               f"(p90 {1e3 * p['solve_p90']:.1f}, max {1e3 * p['solve_max']:.1f}), plan age "
               f"median {1e3 * p['age_median']:.1f} ms (max {1e3 * p['age_max']:.1f}), "
               f"{p['dropped']:.0f} dropped")  # fmt: skip
+    on_stones = stones_rho(result)
+    if on_stones is not None:
+        print(f"footholds on stones: rho = {on_stones:+.3f} "
+              f"({'every foothold on a stone' if on_stones > 0 else 'a foothold off its stone'})")
     for note in notes:
         print(note)
     print(f"wrote {args.out}/: log.csv steps.csv summary.json top.png height.png phase.png")
@@ -158,7 +167,7 @@ def run(args: argparse.Namespace) -> int:
         from stlc.sim.report import render_video
 
         print(render_video(result, args.video))
-    return 0 if result.outcome.success else 1
+    return 0 if result.outcome.success and (on_stones is None or on_stones > 0) else 1
 
 
 def _sweep(args: argparse.Namespace, base) -> int:

@@ -12,6 +12,8 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from stlc.formula import Formula
 from stlc.lang import Spec, load
 from stlc.loco.riemannian import RiemannianBox
@@ -74,6 +76,10 @@ def bind_spec(
 def footholds_on_stones(ep: Any, stones: Stones) -> float:
     """The exact monitor's robustness of ``on_stones`` (specs/stones.stl) on the executed
     footholds of an episode (romsim.Episode): > 0 when every stance foot stood on a stone."""
-    feet = foothold_sequence(ep)
+    return on_stones(foothold_sequence(ep), stones)
+
+
+def on_stones(feet: np.ndarray, stones: Stones) -> float:
+    """The exact monitor's robustness of ``on_stones`` on footholds ``feet`` (n, 2), world."""
     phi = load_specs().formula("on_stones", **stones.spec_params())
     return float(phi.robustness({"foot_x": feet[:, 0], "foot_y": feet[:, 1]}))

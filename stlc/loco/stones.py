@@ -112,6 +112,11 @@ class Stones:
         turn[0] = 0.0
         return cls(x + dx, y + dy, turn, np.full(n + 1, size[0]), np.full(n + 1, size[1]))
 
+    def mirrored(self) -> Stones:
+        """The stones mirrored about the x axis (y -> -y, yaw -> -yaw): a :meth:`scenario` for a
+        walk that starts on the left foot (the MuJoCo loop's first stance)."""
+        return Stones(self.x, -self.y, -self.yaw, self.hx, self.hy)
+
 
 def foothold_sequence(ep: Any) -> np.ndarray:
     """(n, 2) world positions of the stance feet of an episode (romsim.Episode), one row per

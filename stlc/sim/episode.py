@@ -52,6 +52,7 @@ from stlc.loco.reference import GaitReference
 from stlc.loco.riemannian import RiemannianBox
 from stlc.loco.rom import GaitParams, Stance
 from stlc.loco.romsim import JUDGED_STEPS, recovery_verdict
+from stlc.loco.stones import Stones
 from stlc.sim.cassie import SIDES
 from stlc.sim.checks import Checks
 from stlc.sim.estimator import Estimator, RomEstimate, StepClock
@@ -66,6 +67,9 @@ from stlc.sim.wbc import WholeBodyController
 #: Time (s) a pushed episode needs after ``push_after`` to reach its verdict: up to two steps
 #: until the pushed left-stance step begins, then that step and four more.
 PUSH_VERDICT_TIME = 3.0
+
+#: Stepping stones of a ``stones`` episode (:meth:`EpisodeConfig.stone_field`).
+STONES = 18
 
 @dataclass(frozen=True)
 class EpisodeConfig:
@@ -94,6 +98,9 @@ class EpisodeConfig:
     """Pelvis height (m) below which the robot has fallen."""
     joint_tolerance: float = 0.02
     """How far (rad) a joint may sit beyond its range (MuJoCo's soft limit) before it counts."""
+    stones: int | None = None
+    """Seed of stepping stones (:meth:`stlc.loco.stones.Stones.scenario`, mirrored for the
+    left first stance) for the STL-MPC's stones specs; None: flat ground, no stones."""
 
     def __post_init__(self) -> None:
         if self.controller not in PLANNERS:
@@ -118,6 +125,9 @@ class EpisodeConfig:
         for name in ("plan_every", "check_every", "log_every", "recovery_steps"):
             if getattr(self, name) < 1:
                 raise DataError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.stones is not None and (self.stones < 0 or "mpc" not in self.controller):
+            raise DataError(f"stones need an STL-MPC controller and a seed >= 0, got "
+                            f"{self.controller!r} with seed {self.stones}")  # fmt: skip
         if isinstance(self.latency, str):
             parse_latency(self.latency)
         elif not (math.isfinite(self.latency) and self.latency >= 0):
@@ -126,6 +136,14 @@ class EpisodeConfig:
     def gait(self, mass: float) -> GaitParams:
         """The gait parameters of the episode (the model's mass, the commanded speed)."""
         return GaitParams(mass=mass, v_nom=self.speed)
+
+    def stone_field(self) -> Stones | None:
+        """The stepping stones of the episode: :data:`STONES` of them from the left stance foot
+        at the world origin (the scenario depends on the count, so it is fixed: a seed is one
+        field whatever the duration; they last ~6 s at 0.3 m/s)."""
+        if self.stones is None:
+            return None
+        return Stones.scenario(seed=self.stones, n=STONES, start=(0.0, 0.0)).mirrored()
 
 
 @dataclass(frozen=True)
@@ -228,8 +246,10 @@ def _rpy(rot: np.ndarray) -> tuple[float, float, float]:
 
 
 def make_planner(config: EpisodeConfig, gait: GaitParams):
-    """The planner named by ``config.controller`` for the commanded speed."""
-    return PLANNERS[config.controller](gait, (config.speed, 0.0))
+    """The planner named by ``config.controller`` for the commanded speed (and the stones)."""
+    stones = config.stone_field()
+    extra = {} if stones is None else {"stones": stones}
+    return PLANNERS[config.controller](gait, (config.speed, 0.0), **extra)
 
 
 class _Push:

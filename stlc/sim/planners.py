@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -98,21 +99,23 @@ class RomPlanner:
 def _stl_mpc(backend: str) -> Callable[[GaitParams, tuple[float, float]], RomPlanner]:
     """The STL-MPC (stlc.loco.mpc) through RomPlanner, with the self-collision constraint (7)
     of the shipped MLPs (eps = 0.03 m); its nominal gait (the Riemannian region's centre) walks
-    at the commanded forward speed."""
+    at the commanded forward speed; ``stones`` (world frame) switch it to the stones specs."""
 
-    def make(gait: GaitParams, v: tuple[float, float]) -> RomPlanner:
+    def make(gait: GaitParams, v: tuple[float, float], stones: Any = None) -> RomPlanner:
         from stlc.loco.collision import CollisionModel
         from stlc.loco.mpc import StlMpc
 
         walking = dataclasses.replace(gait, v_nom=v[0]) if v[0] > 0 else gait
-        mpc = StlMpc(backend=backend, gait=walking, collision=CollisionModel.load())
+        mpc = StlMpc(backend=backend, gait=walking, collision=CollisionModel.load(),
+                     stones=stones)  # fmt: skip
         return RomPlanner(mpc, gait)
 
     return make
 
 
-#: Factories by name: (gait, commanded velocity (v_x, v_y)) -> planner.
-PLANNERS: dict[str, Callable[[GaitParams, tuple[float, float]], ReferencePlanner]] = {
+#: Factories by name: (gait, commanded velocity (v_x, v_y)) -> planner; the STL-MPC's also
+#: take ``stones=``.
+PLANNERS: dict[str, Callable[..., ReferencePlanner]] = {
     "alip": lambda gait, v: AlipPlanner(gait, velocity=v),
     "rom-alip": lambda gait, v: RomPlanner(rom_alip.RomAlipPlanner(gait=gait, v_des=v), gait),
     "rom-smooth-mpc": _stl_mpc("smooth"),

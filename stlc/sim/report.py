@@ -63,7 +63,19 @@ def summary(result: EpisodeResult) -> dict[str, object]:
         "wall_time_s": result.wall_time,
         "real_time_factor": result.rtf,
         "planning": result.planning.summary(),
+        "stones_rho": stones_rho(result),
     }
+
+
+def stones_rho(result: EpisodeResult) -> float | None:
+    """The monitor's ``on_stones`` robustness of the episode's footholds (> 0: every stance
+    foot on a stone), None without stones."""
+    stones = result.config.stone_field()
+    if stones is None or not result.steps:
+        return None
+    from stlc.loco.specs import on_stones
+
+    return on_stones(np.array([s.foothold[:2] for s in result.steps]), stones)
 
 
 def write_log(result: EpisodeResult, path: str) -> None:
@@ -120,6 +132,10 @@ def plot_top(result: EpisodeResult, path: str) -> None:
     L = result.log
     fig, ax = plt.subplots(figsize=(9, 4))
     ax.plot(L["com_x"], L["com_y"], lw=1.2, label="CoM")
+    stones = result.config.stone_field()
+    if stones is not None:
+        for i, c in enumerate(stones.corners()):
+            ax.fill(c[:, 0], c[:, 1], color="0.8", zorder=0, label="stones" if i == 0 else None)
     for side, mark in (("LEFT", "^"), ("RIGHT", "v")):
         f = np.array([s.foothold for s in result.steps if s.stance.name == side])
         if f.size:

@@ -50,7 +50,11 @@ def specs(base: EpisodeConfig, pushes: PushGrid | Iterable[Push]) -> list[Episod
     """One spec per push, with the settings of ``base`` (its controller, speed, criterion and
     every other field; see :func:`sweep_config`)."""
     cfg = sweep_config(base)
-    options = {k: v for k, v in dataclasses.asdict(cfg).items() if k not in _OWN}
+    if cfg.stones is not None:
+        raise DataError("a push sweep walks on flat ground: stones are for single episodes")
+    # stones (always None here) stay out of the key: rows written before the field keep theirs
+    options = {k: v for k, v in dataclasses.asdict(cfg).items()
+               if k not in _OWN and k != "stones"}  # fmt: skip
     return grid_specs("mujoco", cfg.controller, cfg.speed, pushes, cfg.recovery_steps, options)
 
 
