@@ -3,11 +3,26 @@
 The spec is compiled by :func:`stlc.backends.mip.compile_mip` over the outputs of a
 :class:`~stlc.synth.problem.LinearSystem`; the dynamics, bounds and cost are added here and the
 program runs on HiGHS or SCIP (:mod:`stlc.synth.mip_solvers`).
+
+**Strategies.** The LP bound of a robustness MILP is at (or near) its optimum at the root, so
+the branch-and-bound is a search for good solutions; with rho free no node is ever
+infeasible and nothing is pruned. ``strategy="satisfy"`` first requires rho >= 0 (or the
+best known lower bound, see below) and falls back to the least-violating plan (rho free)
+only when that is infeasible; ``"direct"`` solves the least-violating problem at once.
+``"auto"`` (the default) is the faster one measured for the problem class (:data:`AUTO`).
+
+**Incumbents.** ``warm_start`` (a Plan, ``{"u": inputs (T + 1, m)}`` or ``"smooth"``: the
+smooth backend's plan of the same problem, solved first) is rolled out from x0 and handed to
+the solver as a MIP start (its binaries from :meth:`stlc.backends.mip.MipEncoding.start`);
+without a cost its robustness is also a lower bound on rho. ``info["path"]`` says what was
+solved.
 """
 
 from __future__ import annotations
 
+import math
 import time
+from collections.abc import Mapping
 from typing import Any
 
 import cvxpy as cp
@@ -15,13 +30,28 @@ import numpy as np
 
 from stlc.backends.mip import ENCODINGS, compile_mip
 from stlc.errors import DataError
-from stlc.synth.mip_solvers import SOLVERS, run
+from stlc.synth.mip_solvers import SOLVERS, SolveOutcome, run
 from stlc.synth.problem import Cost, LinearSystem, Plan, PlanProblem
 
 _INF = float("inf")
 
 #: Options of the mip backend accepted by ``stlc.plan(..., **options)``.
-PLAN_OPTIONS = ("encoding", "big_m", "linearize_at", "verbose", "solver_options")
+PLAN_OPTIONS = ("encoding", "big_m", "linearize_at", "verbose", "solver_options", "strategy",
+                "warm_start")  # fmt: skip
+
+#: The strategies (module docstring).
+STRATEGIES = ("auto", "satisfy", "direct")
+
+#: Problem class (the cost: "none", "l1", "quadratic") -> (solver, strategy) of ``"auto"``,
+#: from the measurements of docs/mip.md (bench/mip.py, bench/stlpy_compare.py).
+AUTO: dict[str, tuple[str, str]] = {
+    "none": ("HIGHS", "satisfy"),
+    "l1": ("SCIP", "direct"),
+    "quadratic": ("SCIP", "direct"),
+}
+
+#: Slack below a known lower bound of rho when it is imposed (rounding in the solver's rows).
+BOUND_SLACK = 1e-9
 
 
 def reachable_bounds(
@@ -76,37 +106,133 @@ def _cost(cost: Cost | None, x: cp.Variable, u: cp.Variable) -> cp.Expression | 
     return out
 
 
-def solve(problem: PlanProblem) -> Plan:
-    """The planner's MIP (stlc.synth module docstring) for a validated PlanProblem.
+def cost_class(cost: Cost | None) -> str:
+    """The problem class a cost makes: "none", "l1" (a MILP) or "quadratic" (a MIQP)."""
+    if cost is None or not (cost.weight or cost.state_weight):
+        return "none"
+    if cost.norm not in ("l1", "quadratic"):
+        raise DataError(f"unknown cost norm {cost.norm!r}; choose 'l1' or 'quadratic'")
+    return cost.norm
 
-    Solver defaults: HiGHS for a linear objective (no cost or an L1 cost: a MILP), SCIP for a
-    quadratic one (a MIQP). Signal bounds for big-M come from the system's state and input
-    bounds propagated from x0 (:func:`reachable_bounds`).
-    """
-    if not isinstance(problem.system, LinearSystem):
-        raise DataError(
-            f"the mip backend needs a LinearSystem (linear dynamics), got "
-            f"{type(problem.system).__name__}; use backend='smooth' for nonlinear dynamics"
-        )
-    opts = dict(problem.options)
+
+def _options(opts: dict[str, Any]) -> dict[str, Any]:
+    """The mip backend's options, checked (a clear error for a value of the wrong kind)."""
     unknown = sorted(set(opts) - set(PLAN_OPTIONS))
     if unknown:
         raise DataError(
             f"unknown option(s) for the mip backend: {', '.join(unknown)} "
             f"(known: {', '.join(PLAN_OPTIONS)})"
         )
-    cost = problem.cost
-    quadratic = cost is not None and cost.norm == "quadratic" and bool(
-        cost.weight or cost.state_weight
-    )
-    solver = str(problem.solver or ("SCIP" if quadratic else "HIGHS")).upper()
+    out = {"encoding": ENCODINGS[0], "big_m": None, "linearize_at": None, "verbose": False,
+           "solver_options": {}, "strategy": "auto", "warm_start": None, **opts}  # fmt: skip
+    if out["encoding"] not in ENCODINGS:
+        raise DataError(f"option encoding must be one of {', '.join(ENCODINGS)}, "
+                        f"got {out['encoding']!r}")  # fmt: skip
+    big_m = out["big_m"]
+    if big_m is not None and (isinstance(big_m, bool) or not isinstance(big_m, int | float)
+                              or not (math.isfinite(big_m) and big_m >= 0)):  # fmt: skip
+        raise DataError(f"option big_m must be a finite number >= 0, got {big_m!r}")
+    if not isinstance(out["verbose"], bool):
+        raise DataError(f"option verbose must be true or false, got {out['verbose']!r}")
+    for name in ("solver_options", "linearize_at"):
+        if out[name] is not None and not isinstance(out[name], Mapping):
+            raise DataError(f"option {name} must be a mapping (name -> value), "
+                            f"got {out[name]!r}")  # fmt: skip
+    if out["strategy"] not in STRATEGIES:
+        raise DataError(f"option strategy must be one of {', '.join(STRATEGIES)}, "
+                        f"got {out['strategy']!r}")  # fmt: skip
+    ws = out["warm_start"]
+    if not (ws is None or ws == "smooth" or isinstance(ws, Plan | Mapping)):
+        raise DataError(f"option warm_start must be a Plan, {{'u': inputs}} or 'smooth', "
+                        f"got {ws!r}")  # fmt: skip
+    return out
+
+
+def _solver(problem: PlanProblem, kind: str) -> str:
+    solver = "AUTO" if problem.solver is None else str(problem.solver).upper()
+    if solver == "AUTO":
+        return AUTO[kind][0]
     if solver not in SOLVERS:
-        raise DataError(f"unknown MIP solver {solver!r}; choose one of {', '.join(SOLVERS)}")
-    if quadratic and not SOLVERS[solver]:
+        raise DataError(
+            f"unknown MIP solver {problem.solver!r}; choose one of auto, {', '.join(SOLVERS)}"
+        )
+    if kind == "quadratic" and not SOLVERS[solver]:
         raise DataError(
             f"a quadratic cost makes the plan a MIQP, which {solver} cannot solve: use "
             "solver='SCIP' or an L1 cost (Cost(norm='l1'))"
         )
+    return solver
+
+
+def _incumbent(problem: PlanProblem, warm_start: Any) -> tuple[np.ndarray, np.ndarray, str]:
+    """(x, u, note) of the warm start rolled out from x0: its inputs, clipped into the input
+    bounds, drive the system from x0 (so the dynamics hold exactly)."""
+    sys_, T = problem.system, problem.horizon
+    note = "warm start"
+    if isinstance(warm_start, str):  # "smooth": the smooth backend's plan of this problem
+        from stlc.synth import smooth
+
+        smooth_plan = smooth.solve(problem.__class__(**{**problem.__dict__, "options": {},
+                                                         "solver": None}))  # fmt: skip
+        if smooth_plan.u is None:
+            raise _NoIncumbent(f"the smooth plan failed ({smooth_plan.status}: "
+                               f"{smooth_plan.message})")  # fmt: skip
+        warm_start, note = smooth_plan, "smooth plan"
+    if isinstance(warm_start, Plan):
+        if warm_start.u is None:
+            raise DataError(f"warm_start: the plan has no solution ({warm_start.status})")
+        u = warm_start.u
+    else:
+        unknown = sorted(set(warm_start) - {"u"})
+        if unknown or "u" not in warm_start:
+            raise DataError("warm_start as a mapping needs exactly the key 'u' (inputs "
+                            f"(T + 1, m)), got keys {sorted(warm_start)}")  # fmt: skip
+        u = warm_start["u"]
+    try:
+        u = np.array(u, dtype=float)
+    except (TypeError, ValueError):
+        raise DataError("warm_start: the inputs are not numbers") from None
+    shape = (T + 1, sys_.n_inputs)
+    if u.shape == (T + 1,) and shape[1] == 1:
+        u = u[:, None]
+    if u.shape != shape:
+        raise DataError(f"warm_start: inputs of shape {u.shape}, expected {shape}")
+    if not np.all(np.isfinite(u)):
+        raise DataError("warm_start: the inputs contain NaN or inf")
+    if sys_.u_bounds is not None:
+        u = np.clip(u, *sys_.u_bounds)
+    x = np.empty((T + 1, sys_.n_states))
+    x[0] = problem.x0
+    for k in range(T):
+        x[k + 1] = sys_.A @ x[k] + sys_.B @ u[k]
+    if sys_.x_bounds is not None:
+        lo, hi = sys_.x_bounds
+        bad = np.flatnonzero(np.any((x < lo - 1e-9) | (x > hi + 1e-9), axis=1))
+        if bad.size:
+            raise _NoIncumbent(f"the {note} leaves the state bounds at t = {bad[0]}")
+    return x, u, note
+
+
+class _NoIncumbent(Exception):
+    """The warm start gives no feasible incumbent (a note in the plan's info, not an error)."""
+
+
+def solve(problem: PlanProblem) -> Plan:
+    """The planner's MIP (stlc.synth module docstring) for a validated PlanProblem.
+
+    Solver and strategy ``"auto"``: see :data:`AUTO`. Signal bounds for big-M come from the
+    system's state and input bounds propagated from x0 (:func:`reachable_bounds`).
+    """
+    if not isinstance(problem.system, LinearSystem):
+        raise DataError(
+            f"the mip backend needs a LinearSystem (linear dynamics), got "
+            f"{type(problem.system).__name__}; use backend='smooth' for nonlinear dynamics"
+        )
+    opts = _options(dict(problem.options))
+    cost = problem.cost
+    kind = cost_class(cost)
+    solver = _solver(problem, kind)
+    strategy = AUTO[kind][1] if opts["strategy"] == "auto" else opts["strategy"]
     start = time.perf_counter()
     sys_, T = problem.system, problem.horizon
     shape_x, shape_u = (sys_.n_states, T + 1), (sys_.n_inputs, T + 1)
@@ -133,16 +259,18 @@ def solve(problem: PlanProblem) -> Plan:
         problem.formula,
         signals,
         dt=problem.dt,
-        encoding=opts.get("encoding", ENCODINGS[0]),
-        big_m=opts.get("big_m"),
+        encoding=opts["encoding"],
+        big_m=opts["big_m"],
         bounds=bounds,
-        linearize_at=opts.get("linearize_at"),
+        linearize_at=opts["linearize_at"],
     )
     info: dict[str, Any] = {
         "encoding": enc.encoding,
         "encode_time": enc.build_time,
         "big_m": enc.big_m,
         "warnings": list(enc.warnings),
+        "strategy": strategy,
+        "path": [],
     }
     sizes = enc.sizes()
     if enc.static and float(enc.rho.value) < 0:
@@ -154,31 +282,69 @@ def solve(problem: PlanProblem) -> Plan:
         return Plan(
             "infeasible", message, solver=solver, sizes=sizes, info=info, build_time=build_time
         )
+    # the incumbent: a MIP start, and without a cost a lower bound on rho
+    mip_start: dict[cp.Variable, Any] = {}
+    rho_start = -_INF
+    if opts["warm_start"] is not None:
+        t0 = time.perf_counter()
+        try:
+            xs, us, note = _incumbent(problem, opts["warm_start"])
+        except _NoIncumbent as err:
+            info["path"].append(f"no incumbent: {err}")
+        else:
+            ys = xs @ sys_.C.T + us @ sys_.D.T
+            st = enc.start({name: ys[:, i] for i, name in enumerate(problem.outputs)})
+            mip_start = {x: xs.T, u: us.T, **st.values}
+            rho_start = st.rho
+            info["path"].append(f"incumbent: the {note}, rho {rho_start:.6g}")
+        info["incumbent_time"] = time.perf_counter() - t0
     penalty = _cost(cost, x, u)
-    if enc.static:  # trivially true: only the cost matters
-        objective = cp.Minimize(penalty)
-    else:
-        objective = cp.Maximize(enc.rho - penalty)
-        constraints += enc.constraints
-        if problem.rho_min is not None:
-            constraints.append(enc.rho >= problem.rho_min)
-    prob = cp.Problem(objective, constraints)
-    built = time.perf_counter()
-    verbose = bool(opts.get("verbose", False))
-    out = run(prob, solver, problem.time_limit, verbose, opts.get("solver_options"))
+    floor = -_INF if problem.rho_min is None else float(problem.rho_min)
+    if kind == "none" and rho_start > floor:
+        floor = rho_start - BOUND_SLACK * (1.0 + abs(rho_start))
+    verbose = opts["verbose"]
+
+    def attempt(rho_lb: float, label: str, time_limit: float | None) -> tuple[SolveOutcome, float]:
+        if enc.static:  # trivially true: only the cost matters
+            objective, cons = cp.Minimize(penalty), constraints
+        else:
+            objective = cp.Maximize(enc.rho - penalty)
+            cons = constraints + enc.constraints
+            if rho_lb > -_INF:
+                cons = [*cons, enc.rho >= rho_lb]
+        prob = cp.Problem(objective, cons)
+        usable = mip_start if rho_start >= rho_lb else {}
+        built = time.perf_counter()
+        out = run(prob, solver, time_limit, verbose, opts["solver_options"], start=usable)
+        bound = "" if rho_lb == -_INF else f" (rho >= {rho_lb:.6g})"
+        info["path"].append(f"{label}{bound}: {out.status}")
+        return out, built
+
+    satisfy = strategy == "satisfy" and not enc.static and floor < 0
+    out, built = attempt(max(floor, 0.0) if satisfy else floor,
+                         "satisfy" if satisfy else "solve", problem.time_limit)  # fmt: skip
+    solve_time, compile_time = out.solve_time, out.compile_time
+    message = out.message
+    if satisfy and out.status == "infeasible":
+        remaining = problem.time_limit
+        if remaining is not None:
+            remaining = max(remaining - solve_time, 1e-3)
+        first = message
+        out, _ = attempt(floor, "least-violating", remaining)
+        solve_time += out.solve_time
+        compile_time += out.compile_time
+        message = (f"no plan satisfies the spec ({first}); least-violating plan: "
+                   f"{out.message}")  # fmt: skip
     info.update(out.info)
-    info["cvxpy_compile_time"] = out.compile_time
-    metrics = prob.size_metrics
-    sizes["variables"] = int(metrics.num_scalar_variables)
-    sizes["rows"] = int(metrics.num_scalar_eq_constr + metrics.num_scalar_leq_constr)
+    info["cvxpy_compile_time"] = compile_time
     plan = Plan(
         status=out.status,
-        message=out.message,
+        message=message,
         solver=solver,
         sizes=sizes,
         info=info,
-        build_time=built - start + out.compile_time,
-        solve_time=out.solve_time,
+        build_time=built - start + compile_time,
+        solve_time=solve_time,
     )
     if out.status in ("optimal", "feasible") and x.value is not None:
         plan.x, plan.u = np.asarray(x.value).T, np.asarray(u.value).T

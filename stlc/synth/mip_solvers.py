@@ -1,9 +1,12 @@
 """Running a cvxpy mixed-integer problem on HiGHS or SCIP and reading the outcome.
 
-cvxpy's ``Problem.solve`` raises on a solver failure and folds "time limit, no solution" into
-an error; the planner wants a status and the solver's own words instead. So the problem is
-canonicalised with ``get_problem_data`` (timed: part of the build), handed to the solver
-interface directly (timed: the solve), and the raw result is read before cvxpy unpacks it.
+cvxpy canonicalises the problem (``get_problem_data``, timed: part of the build; a problem
+with Parameters keeps cvxpy's DPP cache, so a re-solve with new parameter values only
+re-applies them); the solver model is then built here from that standard form, with the
+solver's own API, so that a *MIP start* can be handed over (HiGHS ``setSolution``, SCIP
+``addSol``: any subset of the variables, which the solver completes) and the raw status read
+before cvxpy unpacks the solution. cvxpy's own ``Problem.solve`` raises on a solver failure,
+folds "time limit, no solution" into an error and cannot pass a MIP start to either solver.
 
 Statuses (those of :class:`stlc.synth.Plan`): ``optimal``, ``feasible`` (a solution, not
 proven optimal: a time limit), ``infeasible``, ``time_limit`` (no solution in time), ``error``.
@@ -16,10 +19,14 @@ import os
 import sys
 import time
 import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import cvxpy as cp
+import numpy as np
+import scipy.sparse as sp
+from cvxpy import settings as s
 
 #: Solver names accepted by the planner, and whether each can take a quadratic objective.
 SOLVERS = {"HIGHS": False, "SCIP": True}
@@ -33,6 +40,10 @@ DEFAULT_ABS_GAP = 1e-6
 #: rho - m <= 0 hold with rho = m + 1e-6, a visible error at the 1e-6 level of the exactness
 #: checks; 1e-9 costs no measurable solve time on the benchmarks (docs/mip.md).
 DEFAULT_FEAS_TOL = 1e-9
+#: SCIP's parameters for these MILPs, measured (docs/mip.md): no cutting planes. The LP bound
+#: of a robustness MILP is at or near the optimum at the root, so the search is for solutions
+#: and SCIP's separation rounds only cost time (e.g. stlpy's NarrowPassage: 2.1 s -> 0.4 s).
+SCIP_PARAMS: dict[str, Any] = {"separating/maxrounds": 0, "separating/maxroundsroot": 0}
 
 
 @dataclass
@@ -62,28 +73,6 @@ def _quiet(enabled: bool):
         os.close(devnull)
 
 
-def _options(solver: str, time_limit: float | None, extra: dict[str, Any]) -> dict[str, Any]:
-    if solver == "HIGHS":
-        opts: dict[str, Any] = {
-            "mip_rel_gap": DEFAULT_REL_GAP, "mip_abs_gap": DEFAULT_ABS_GAP,
-            "mip_feasibility_tolerance": DEFAULT_FEAS_TOL,
-            "primal_feasibility_tolerance": DEFAULT_FEAS_TOL,
-        }  # fmt: skip
-        if time_limit is not None:
-            opts["time_limit"] = float(time_limit)
-        opts.update(extra)
-        return opts
-    params: dict[str, Any] = {
-        "limits/gap": DEFAULT_REL_GAP,
-        "limits/absgap": DEFAULT_ABS_GAP,
-        "numerics/feastol": DEFAULT_FEAS_TOL,
-    }
-    if time_limit is not None:
-        params["limits/time"] = float(time_limit)
-    params.update(extra)
-    return {"scip_params": params}
-
-
 #: Each solver's statuses that have a name here (any other is an ``error``): optimal (SCIP's
 #: ``gaplimit`` is optimal within the requested gap), infeasible, stopped by the time limit.
 _STATUSES = {
@@ -94,45 +83,190 @@ _STATUSES = {
 }  # fmt: skip
 
 
-def _read_highs(raw: dict[str, Any]) -> tuple[str, bool, dict[str, Any]]:
-    """(status, has a solution, statistics) of a HiGHS run."""
-    status = raw["model_status"]
-    info = raw["info"]
+@dataclass
+class _Standard:
+    """The canonical form cvxpy hands a conic solver: minimise c x subject to A x = b on the
+    first ``n_eq`` rows, A x <= b on the next ``n_leq``, second-order cones on the rest
+    (``soc``: their sizes), lb <= x <= ub, x integral at ``integer``."""
+
+    c: np.ndarray
+    A: sp.csr_matrix
+    b: np.ndarray
+    n_eq: int
+    n_leq: int
+    soc: list[int]
+    lb: np.ndarray
+    ub: np.ndarray
+    integer: np.ndarray
+
+    @classmethod
+    def of(cls, data: dict[str, Any]) -> _Standard:
+        dims = data[s.DIMS]
+        n = data[s.C].size
+        lb, ub = data.get(s.LOWER_BOUNDS), data.get(s.UPPER_BOUNDS)
+        lb = np.full(n, -np.inf) if lb is None else np.array(lb, dtype=float)
+        ub = np.full(n, np.inf) if ub is None else np.array(ub, dtype=float)
+        integer = np.array(
+            sorted({int(t) for key in (s.BOOL_IDX, s.INT_IDX) for t in data.get(key, ())}),
+            dtype=int,
+        )
+        boolean = np.array(sorted(int(t) for t in data.get(s.BOOL_IDX, ())), dtype=int)
+        if boolean.size:
+            lb[boolean], ub[boolean] = np.maximum(lb[boolean], 0), np.minimum(ub[boolean], 1)
+        return cls(
+            c=np.asarray(data[s.C], dtype=float),
+            A=sp.csr_matrix(data[s.A]),
+            b=np.asarray(data[s.B], dtype=float),
+            n_eq=int(dims.zero),
+            n_leq=int(dims.nonneg),
+            soc=[int(k) for k in dims.soc],
+            lb=lb,
+            ub=ub,
+            integer=integer,
+        )
+
+
+def _start_columns(data: dict[str, Any], start: Mapping[cp.Variable, Any]) -> tuple:
+    """(columns, values) of a MIP start given per cvxpy variable (those cvxpy kept as
+    columns; a variable it eliminated is left for the solver to complete)."""
+    offsets = data[s.PARAM_PROB].var_id_to_col
+    cols, vals = [], []
+    for var, value in start.items():
+        col = offsets.get(var.id)
+        if col is None or value is None:
+            continue
+        v = np.asarray(value, dtype=float).reshape(-1, order="F")
+        cols.append(np.arange(col, col + v.size))
+        vals.append(v)
+    if not cols:
+        return np.zeros(0, dtype=np.int32), np.zeros(0)
+    return np.concatenate(cols).astype(np.int32), np.concatenate(vals)
+
+
+def _highs_solve(
+    form: _Standard, opts: dict[str, Any], start: tuple, verbose: bool
+) -> dict[str, Any]:
+    import highspy as hp
+
+    h = hp.Highs()
+    h.setOptionValue("output_flag", bool(verbose))
+    for name, value in opts.items():
+        if h.setOptionValue(name, value) != hp.HighsStatus.kOk:
+            raise ValueError(f"HiGHS rejected option {name} = {value!r}")
+    inf = h.getInfinity()
+    n = form.c.size
+    rows = form.n_eq + form.n_leq
+    A = form.A[:rows].tocsc()
+    lower = np.concatenate([form.b[: form.n_eq], np.full(form.n_leq, -inf)])
+    lp = hp.HighsLp()
+    lp.num_col_, lp.num_row_ = n, rows
+    lp.col_cost_ = form.c
+    lp.col_lower_ = np.where(np.isinf(form.lb), -inf, form.lb)
+    lp.col_upper_ = np.where(np.isinf(form.ub), inf, form.ub)
+    lp.row_lower_, lp.row_upper_ = lower, form.b[:rows]
+    lp.a_matrix_.format_ = hp.MatrixFormat.kColwise
+    lp.a_matrix_.start_, lp.a_matrix_.index_, lp.a_matrix_.value_ = A.indptr, A.indices, A.data
+    if form.integer.size:
+        integrality = np.full(n, hp.HighsVarType.kContinuous)
+        integrality[form.integer] = hp.HighsVarType.kInteger
+        lp.integrality_ = list(integrality)
+    h.passModel(lp)
+    cols, vals = start
+    if cols.size:
+        h.setSolution(int(cols.size), cols, vals)
+    h.run()
+    info = h.getInfo()
+    status = h.getModelStatus().name
+    has_solution = info.primal_solution_status == 2  # kSolutionStatusFeasible
+    x = np.array(h.getSolution().col_value) if has_solution else None
     stats = {
         "mip_gap": float(info.mip_gap),
-        "solver_time": float(raw["run_time"]),
+        "solver_time": float(h.getRunTime()),
         "nodes": int(info.mip_node_count),
         "solver_status": status,
     }
-    return status, info.primal_solution_status == 2, stats  # kSolutionStatusFeasible
+    return {"status": status, "x": x, "objective": float(info.objective_function_value),
+            "stats": stats}  # fmt: skip
 
 
-def _read_scip(raw: dict[str, Any]) -> tuple[str, bool, dict[str, Any]]:
-    """(status, has a solution, statistics) of a SCIP run."""
-    status = raw["scip_status"]
-    model = raw.get("model")
-    stats = {"solver_time": float(raw.get(cp.settings.SOLVE_TIME, 0.0)), "solver_status": status}
-    if model is not None:
-        with contextlib.suppress(Exception):
-            stats["mip_gap"] = float(model.getGap())
-            stats["nodes"] = int(model.getNNodes())
-    return status, "primal" in raw, stats
+def _scip_solve(
+    form: _Standard, opts: dict[str, Any], start: tuple, verbose: bool
+) -> dict[str, Any]:
+    from pyscipopt import Model, quicksum
+
+    model = Model()
+    model.hideOutput(not verbose)
+    model.setParams(opts)
+    n = form.c.size
+    kinds = np.full(n, "C")
+    kinds[form.integer] = "I"
+    bound = (lambda v: None if np.isinf(v) else float(v))
+    xs = [model.addVar(lb=bound(form.lb[j]), ub=bound(form.ub[j]), obj=float(form.c[j]),
+                       vtype=kinds[j]) for j in range(n)]  # fmt: skip
+    A, b = form.A, form.b
+
+    def row(i: int) -> Any:
+        lo, hi = A.indptr[i], A.indptr[i + 1]
+        return quicksum(float(v) * xs[j] for j, v in zip(A.indices[lo:hi], A.data[lo:hi],
+                                                          strict=True))  # fmt: skip
+
+    for i in range(form.n_eq):
+        if A.indptr[i + 1] > A.indptr[i]:
+            model.addCons(row(i) == float(b[i]))
+    for i in range(form.n_eq, form.n_eq + form.n_leq):
+        if A.indptr[i + 1] > A.indptr[i]:
+            model.addCons(row(i) <= float(b[i]))
+    first = form.n_eq + form.n_leq
+    for size in form.soc:  # b - A x in the cone: ||z[1:]|| <= z[0]
+        z = [float(b[i]) - row(i) for i in range(first, first + size)]
+        model.addCons(z[0] >= 0)
+        model.addCons(quicksum(e * e for e in z[1:]) <= z[0] * z[0])
+        first += size
+    cols, vals = start
+    if cols.size:
+        sol = model.createPartialSol() if cols.size < n else model.createSol()
+        for j, v in zip(cols, vals, strict=True):
+            model.setSolVal(sol, xs[j], float(v))
+        if cols.size < n:
+            model.addSol(sol)
+        else:
+            model.addSol(sol, free=True)
+    model.optimize()
+    status = model.getStatus()
+    has_solution = model.getNSols() > 0
+    x = None
+    if has_solution:
+        best = model.getBestSol()
+        x = np.array([best[v] for v in xs])
+    stats: dict[str, Any] = {"solver_time": float(model.getSolvingTime()),
+                             "solver_status": status}  # fmt: skip
+    with contextlib.suppress(Exception):
+        stats["mip_gap"] = float(model.getGap())
+        stats["nodes"] = int(model.getNNodes())
+    objective = float(model.getObjVal()) if has_solution else float("nan")
+    return {"status": status, "x": x, "objective": objective, "stats": stats}
 
 
-def _outcome(solver: str, raw: dict[str, Any]) -> tuple[str, str, bool, dict[str, Any]]:
-    """(status, message, has a solution, statistics) of a run, in the planner's words."""
+def _options(solver: str, time_limit: float | None, extra: dict[str, Any]) -> dict[str, Any]:
     if solver == "HIGHS":
-        status, has_solution, stats = _read_highs(raw)
-        message = f"HiGHS model status {status}"
+        opts: dict[str, Any] = {
+            "mip_rel_gap": DEFAULT_REL_GAP, "mip_abs_gap": DEFAULT_ABS_GAP,
+            "mip_feasibility_tolerance": DEFAULT_FEAS_TOL,
+            "primal_feasibility_tolerance": DEFAULT_FEAS_TOL,
+        }  # fmt: skip
+        if time_limit is not None:
+            opts["time_limit"] = float(time_limit)
     else:
-        status, has_solution, stats = _read_scip(raw)
-        message = f"SCIP status '{status}'"
-    kind = _STATUSES[solver].get(status, "error")
-    if kind == "time_limit":  # with or without a solution
-        detail = "best solution so far" if has_solution else "no feasible solution found"
-        kind = "feasible" if has_solution else "time_limit"
-        return kind, f"{message} (time limit reached, {detail})", has_solution, stats
-    return kind, message, has_solution and kind == "optimal", stats
+        opts = {
+            "limits/gap": DEFAULT_REL_GAP,
+            "limits/absgap": DEFAULT_ABS_GAP,
+            "numerics/feastol": DEFAULT_FEAS_TOL,
+            **SCIP_PARAMS,
+        }
+        if time_limit is not None:
+            opts["limits/time"] = float(time_limit)
+    opts.update(extra)
+    return opts
 
 
 def run(
@@ -140,30 +274,64 @@ def run(
     solver: str,
     time_limit: float | None = None,
     verbose: bool = False,
-    solver_options: dict[str, Any] | None = None,
+    solver_options: Mapping[str, Any] | None = None,
+    start: Mapping[cp.Variable, Any] | None = None,
 ) -> SolveOutcome:
     """Solve ``problem`` with ``solver`` ("HIGHS" or "SCIP"); variable values are set when a
-    solution exists. Never raises for a solver failure: the outcome's status says it."""
-    start = time.perf_counter()
+    solution exists. ``start`` maps variables to values of a MIP start (any subset: the
+    solver completes or rejects it). Never raises for a solver failure: the outcome's status
+    says it."""
+    start_t = time.perf_counter()
     try:
-        data, chain, inverse = problem.get_problem_data(solver, ignore_dpp=True)
+        data, chain, inverse = problem.get_problem_data(
+            solver, ignore_dpp=not problem.parameters()
+        )
+        form = _Standard.of(data)
+        columns = _start_columns(data, start or {})
     except cp.error.SolverError as err:
         return SolveOutcome("error", f"{solver} cannot take this problem: {err}")
     compiled = time.perf_counter()
     opts = _options(solver, time_limit, dict(solver_options or {}))
+    solve = _highs_solve if solver == "HIGHS" else _scip_solve
     try:
         with _quiet(not verbose):
-            raw = chain.solver.solve_via_data(data, False, verbose, opts)
+            raw = solve(form, opts, columns, verbose)
     except Exception as err:  # a solver crash or a rejected option: report, do not raise
         message = f"{solver} failed: {type(err).__name__}: {err}"
-        return SolveOutcome("error", message, compiled - start, time.perf_counter() - compiled)
+        return SolveOutcome("error", message, compiled - start_t, time.perf_counter() - compiled)
     solved = time.perf_counter()
-    status, message, has_solution, info = _outcome(solver, raw)
+    status, message, has_solution = _outcome(solver, raw)
+    info = dict(raw["stats"])
+    info["start_given"] = bool(columns[0].size)
     if has_solution:
         try:
-            with warnings.catch_warnings():  # "may be inaccurate": the status says it already
-                warnings.simplefilter("ignore", UserWarning)
-                problem.unpack_results(raw, chain, inverse)
+            _unpack(problem, raw, chain, inverse)
         except Exception as err:
             status, message = "error", f"{message}; reading the solution failed: {err}"
-    return SolveOutcome(status, message, compiled - start, solved - compiled, info)
+    return SolveOutcome(status, message, compiled - start_t, solved - compiled, info)
+
+
+def _outcome(solver: str, raw: dict[str, Any]) -> tuple[str, str, bool]:
+    """(status, message, has a solution to read) of a run, in the planner's words."""
+    status = raw["status"]
+    message = f"HiGHS model status {status}" if solver == "HIGHS" else f"SCIP status '{status}'"
+    has_solution = raw["x"] is not None
+    kind = _STATUSES[solver].get(status, "error")
+    if kind == "time_limit":  # with or without a solution
+        detail = "best solution so far" if has_solution else "no feasible solution found"
+        kind = "feasible" if has_solution else "time_limit"
+        return kind, f"{message} (time limit reached, {detail})", has_solution
+    return kind, message, has_solution and kind == "optimal"
+
+
+def _unpack(problem: cp.Problem, raw: dict[str, Any], chain: Any, inverse: Any) -> None:
+    """Set the variables' values from the solver's columns (cvxpy's own inversion)."""
+    from cvxpy.reductions.solution import Solution
+
+    solver_inverse = inverse[-1]
+    primal = {chain.solver.VAR_ID: raw["x"]}
+    offset = solver_inverse[s.OFFSET]
+    solution = Solution(s.OPTIMAL, raw["objective"] + offset, primal, {}, {})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        problem.unpack(chain.invert(solution, inverse[:-1]))

@@ -44,7 +44,20 @@ intervals), :mod:`~stlc.backends.mip.emit` (pass 2: the indicator rows),
 :mod:`stlc.synth.mip`.
 """
 
-from stlc.backends.mip.compile import DEFAULT_SIGNAL_BOUND, BigMWarning, MipEncoding, compile_mip
+from stlc.backends.mip.compile import (
+    DEFAULT_SIGNAL_BOUND,
+    BigMWarning,
+    MipEncoding,
+    MipStart,
+    compile_mip,
+)
 from stlc.backends.mip.encodings import ENCODINGS
 
-__all__ = ["DEFAULT_SIGNAL_BOUND", "ENCODINGS", "BigMWarning", "MipEncoding", "compile_mip"]
+__all__ = [
+    "DEFAULT_SIGNAL_BOUND",
+    "ENCODINGS",
+    "BigMWarning",
+    "MipEncoding",
+    "MipStart",
+    "compile_mip",
+]

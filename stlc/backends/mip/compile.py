@@ -22,6 +22,7 @@ import scipy.sparse as sp
 from stlc.backends.mip.emit import Emitter, Equality, Row
 from stlc.backends.mip.encodings import ENCODINGS, STRATEGIES
 from stlc.backends.mip.expand import Expansion, as_samples
+from stlc.backends.mip.start import assignment
 from stlc.core import Node, signals_needed
 from stlc.errors import DataError
 from stlc.formula import Formula
@@ -54,6 +55,43 @@ class MipEncoding:
     build_time: float = 0.0
     big_m: float = 0.0
     warnings: list[str] = field(default_factory=list)
+    aux: cp.Variable | None = None
+    """The auxiliary variables (entry 0 is rho), or None for a static formula."""
+    binaries: cp.Variable | None = None
+    """The binary variables, or None when there are none."""
+    _emitter: Emitter | None = field(default=None, repr=False)
+    _signals: list[str] = field(default_factory=list, repr=False)
+
+    def start(self, signals: Mapping[str, Any]) -> MipStart:
+        """A MIP start at the signal values ``signals`` (name -> (T,) array, every signal the
+        formula reads): the encoding's own variables set so that its rows hold, rho the
+        robustness of the encoded formula there (stlc.backends.mip.start). Hand its
+        ``values``, with those of the signals' variables, to the solver. Values outside the
+        ``bounds`` given to compile_mip may violate a big-M row (the solver then rejects it).
+        """
+        emitter = self._emitter
+        if emitter is None:
+            return MipStart(float(self.rho.value), {})
+        if not isinstance(signals, Mapping):
+            raise DataError("a MIP start needs signals as a mapping name -> values (T,)")
+        T = emitter.x.T
+        y = np.empty((len(self._signals), T))
+        for i, name in enumerate(self._signals):
+            if name not in signals:
+                raise DataError(f"the MIP start has no values for signal '{name}'")
+            v = np.asarray(signals[name], dtype=float)
+            if v.shape != (T,):
+                raise DataError(
+                    f"the MIP start's signal '{name}' has shape {v.shape}, expected ({T},)"
+                )
+            if not np.all(np.isfinite(v)):
+                raise DataError(f"the MIP start's signal '{name}' is not finite (NaN or inf)")
+            y[i] = v
+        aux, bins = assignment(emitter, y)
+        values = {self.aux: aux}
+        if self.binaries is not None:
+            values[self.binaries] = bins
+        return MipStart(float(aux[0]), values)
 
     @property
     def static(self) -> bool:
@@ -66,6 +104,15 @@ class MipEncoding:
             "continuous": self.n_continuous,
             "constraints": self.n_constraints,
         }
+
+
+@dataclass
+class MipStart:
+    """A MIP start of an encoding (:meth:`MipEncoding.start`): rho there, and the values of
+    the encoding's variables."""
+
+    rho: float
+    values: dict[cp.Variable, np.ndarray]
 
 
 def _signal_expressions(node: Node, signals: Mapping[str, Any]) -> tuple[list[str], dict, int]:
@@ -174,7 +221,7 @@ def compile_mip(
         return MipEncoding(cp.Constant(root), [], 0, 0, 0, encoding, build_time, 0.0, notes)
     emitter = Emitter(expansion, STRATEGIES[encoding](), big_m)
     emitter.emit(root)
-    constraints, aux = assemble(emitter, used, exprs, length)
+    constraints, aux, bins = assemble(emitter, used, exprs, length)
     return MipEncoding(
         rho=aux[0],
         constraints=constraints,
@@ -185,14 +232,18 @@ def compile_mip(
         build_time=time.perf_counter() - start,
         big_m=emitter.max_m,
         warnings=notes,
+        aux=aux,
+        binaries=bins,
+        _emitter=emitter,
+        _signals=used,
     )
 
 
 def assemble(
     emitter: Emitter, used: list[str], exprs: dict, length: int
-) -> tuple[list[cp.Constraint], cp.Variable]:
-    """The emitted rows as two vectorised cvxpy constraints (inequalities, equalities), and the
-    auxiliary variables (column 0: rho)."""
+) -> tuple[list[cp.Constraint], cp.Variable, cp.Variable | None]:
+    """The emitted rows as two vectorised cvxpy constraints (inequalities, equalities), the
+    auxiliary variables (column 0: rho) and the binaries (None if there are none)."""
     n_aux, n_bin = len(emitter.aux_lb), emitter.n_bin
     bounds = [np.array(emitter.aux_lb), np.array(emitter.aux_ub)]
     aux = cp.Variable(n_aux, name="mip_aux", bounds=bounds)
@@ -237,4 +288,4 @@ def assemble(
     if emitter.eqs:
         mats, rhs = matrices(emitter.eqs)
         constraints.append(lhs(mats) == rhs)
-    return constraints, aux
+    return constraints, aux, bins

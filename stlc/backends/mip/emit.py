@@ -10,7 +10,9 @@ The rows are kept as sparse term lists for :func:`stlc.backends.mip.compile.asse
 
 from __future__ import annotations
 
-from typing import NamedTuple, Protocol
+from typing import Any, NamedTuple, Protocol
+
+import numpy as np
 
 from stlc.backends.mip.expand import INF, LEAF, MAX, MIN, ConstLeaf, Expansion, PredLeaf
 
@@ -44,9 +46,32 @@ class Equality(NamedTuple):
 
 
 class Encoding(Protocol):
-    """How a disjunction's indicator g is split among its children (:mod:`.encodings`)."""
+    """How a disjunction's indicator g is split among its children (:mod:`.encodings`):
+    ``select`` emits the rows and returns its columns, ``assign`` sets them for a MIP start
+    in which child ``chosen`` carries the indicator's value ``value`` (0 or 1)."""
 
-    def select(self, emitter: Emitter, g: Indicator | None, kids: list[int]) -> None: ...
+    def select(self, emitter: Emitter, g: Indicator | None, kids: list[int]) -> Any: ...
+
+    def assign(
+        self, columns: Any, chosen: int, value: float, aux: np.ndarray, bins: np.ndarray
+    ) -> None: ...
+
+
+class Merge(NamedTuple):
+    """An instance's own indicator ``col`` >= each of its parents' ``parents``."""
+
+    col: int
+    parents: list
+
+
+class Choice(NamedTuple):
+    """A disjunction instance with indicator ``g`` split among ``kids`` by the encoding
+    (``columns``: what its ``select`` returned)."""
+
+    instance: int
+    g: Indicator | None
+    kids: list[int]
+    columns: Any
 
 
 #: The guards of a disjunction flattened into its parent (immutable: nothing is added).
@@ -68,12 +93,16 @@ class Emitter:
         self.max_m = 0.0
         self.guards: list = []
         self.exact_cols: dict[int, int] = {}
+        self.root = -1
+        #: The merges and choices in emission order (replayed for a MIP start, .start).
+        self.ops: list[Merge | Choice] = []
 
     def emit(self, root: int) -> None:
         instances = self.x.instances
         guards: list = [[] for _ in instances]
         self.guards = guards
         self.x.scopes[0].root = root
+        self.root = root
         instances[root].indeg += 1
         guards[root].append(None)
         # rho <= sup rho: valid (rho never exceeds the robustness), and it gives the LP
@@ -92,7 +121,8 @@ class Emitter:
                 for c in inst.data:
                     guards[c].append(g)
             else:
-                self.encoding.select(self, g, self._flatten(i))
+                kids = self._flatten(i)
+                self.ops.append(Choice(i, g, kids, self.encoding.select(self, g, kids)))
 
     # ------------------------------------------------------------ for the encodings
     def new_aux(self, lb: float, ub: float) -> int:
@@ -136,6 +166,7 @@ class Emitter:
         z = self.new_aux(0.0, 1.0)
         for g in distinct:
             self.row([(z, -1.0)], [], [], 0.0, g, 1.0)
+        self.ops.append(Merge(z, distinct))
         return Indicator(False, z)
 
     def _exact_col(self, e: int) -> int:

@@ -11,6 +11,8 @@ Exactly one child indicator equals g and the others are 0 (sum g_i = g):
 
 from __future__ import annotations
 
+import numpy as np
+
 from stlc.backends.mip.emit import Emitter, Equality, Indicator
 
 
@@ -23,7 +25,7 @@ def _g_terms(g: Indicator | None) -> tuple[list[tuple[int, float]], float]:
 class StandardEncoding:
     """One binary per child."""
 
-    def select(self, emitter: Emitter, g: Indicator | None, kids: list[int]) -> None:
+    def select(self, emitter: Emitter, g: Indicator | None, kids: list[int]) -> list[int]:
         g_terms, rhs = _g_terms(g)
         cols = emitter.new_binaries(len(kids))
         aux = g_terms if g is not None and not g.binary else []
@@ -31,12 +33,21 @@ class StandardEncoding:
         emitter.eqs.append(Equality(aux, bins, rhs))
         for c, b in zip(kids, cols, strict=True):
             emitter.guard(c, Indicator(True, b))
+        return cols
+
+    def assign(
+        self, columns: list[int], chosen: int, value: float, aux: np.ndarray, bins: np.ndarray
+    ) -> None:
+        bins[columns] = 0.0
+        bins[columns[chosen]] = value
 
 
 class ReducedEncoding:
     """Continuous child indicators in a logarithmic SOS1: ceil(log2(k + 1)) binaries."""
 
-    def select(self, emitter: Emitter, g: Indicator | None, kids: list[int]) -> None:
+    def select(
+        self, emitter: Emitter, g: Indicator | None, kids: list[int]
+    ) -> tuple[list[int], list[int]]:
         k = len(kids)
         g_terms, rhs = _g_terms(g)
         lam = [emitter.new_aux(0.0, 1.0) for _ in kids]
@@ -54,6 +65,21 @@ class ReducedEncoding:
             emitter.row(zeros, [(w[bit], 1.0)], [], rhs, g, -1.0)
         for c, col in zip(kids, lam, strict=True):
             emitter.guard(c, Indicator(False, col))
+        return lam, w
+
+    def assign(
+        self,
+        columns: tuple[list[int], list[int]],
+        chosen: int,
+        value: float,
+        aux: np.ndarray,
+        bins: np.ndarray,
+    ) -> None:
+        lam, w = columns
+        aux[lam] = 0.0
+        aux[lam[chosen]] = value
+        code = chosen + 1  # code(i) = i for the children i = 1..k
+        bins[w] = [value * ((code >> bit) & 1) for bit in range(len(w))]
 
 
 #: The encodings by name; the first is the default (measured: docs/mip.md).
