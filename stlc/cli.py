@@ -19,7 +19,7 @@ from collections.abc import Sequence
 from stlc import __version__
 from stlc.errors import StlcError
 
-COMMANDS = ["check", "eval", "compile", "plan", "sim", "collision"]
+COMMANDS = ["check", "eval", "compile", "plan", "sim", "collision", "report"]
 
 
 @functools.cache  # built once per process: it holds no state between parse_args calls
