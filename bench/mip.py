@@ -1,17 +1,25 @@
-"""The MIP backend on the stlpy-style scenarios: sizes, build and solve times, both encodings.
+"""The MIP backend on the stlpy-style scenarios, with and without their control cost.
 
     python bench/mip.py [--out out/mip] [--horizons 10,20,30,40,50] [--time-limit 600]
+                        [--reduced]
 
-1. For reach_avoid and either_or (specs/benchmarks/*.toml) at T = 10..50: binaries of the
-   standard and the reduced encoding, build time, solve time with HiGHS and with SCIP for
-   both encodings, and the check that the plan is optimal with rho = rho_check > 0.
+1. reach_avoid and either_or (specs/benchmarks/*.toml) at T = 10..50, each with its L1 control
+   cost (``l1 0.01``: a MILP whose objective is rho - 0.01 sum |u|) and without it (``none``:
+   max rho), solved by every solver (HiGHS, SCIP) and strategy (``direct``: the
+   least-violating MILP at once, what stlc did before issue 14; ``satisfy``: rho >= 0 first):
+   solve time, the process's CPU time of the solve, branch-and-bound nodes, and the check that
+   every plan is optimal with rho = rho_check > 0 and the same objective. The table sets the
+   default choice (``solver="auto"``, ``strategy="auto"``: stlc.synth.mip.AUTO) against
+   HiGHS/direct, the default before (acceptance: >= 3x faster at every T, same optimum).
+   ``--reduced`` adds the reduced encoding (HiGHS and SCIP, direct).
 2. Build time of reach_avoid at T = 25, 50, 100, 200 (median of 5; build = everything before
    the solver starts, as Plan.build_time reports it: encoding, dynamics, cvxpy's compilation
    to solver form), a least-squares line through it (linear growth), and the ratio of the
-   build to the HiGHS solve at T = 50 (acceptance: < 20 %).
+   build to the default solve at T = 50 (acceptance: < 20 %).
 
 Solve results are appended to OUT/mip.csv; a rerun skips the rows already there (delete the
-file to measure again). Timings are wall-clock on a shared machine: compare within a run.
+file to measure again). Timings are wall-clock on a shared machine: compare within a run, and
+read the CPU column and the node counts when the machine is loaded.
 (From a source checkout without an install: prefix PYTHONPATH=.)
 """
 
@@ -26,34 +34,58 @@ from pathlib import Path
 from tqdm import tqdm
 
 from stlc.scenario import load_scenario
+from stlc.synth.mip import AUTO, cost_class
 
 BENCH = Path(__file__).resolve().parents[1] / "specs" / "benchmarks"
 SCENARIOS = ("reach_avoid", "either_or")
+COSTS = ("l1 0.01", "none")
+#: (encoding, solver, strategy); the first is the default before issue 14.
+CONFIGS = [("standard", s, g) for s in ("HIGHS", "SCIP") for g in ("direct", "satisfy")]
+REDUCED = [("reduced", s, "direct") for s in ("HIGHS", "SCIP")]
 ENCODINGS = ("standard", "reduced")
-SOLVERS = ("HIGHS", "SCIP")
-FIELDS = ["scenario", "T", "encoding", "solver", "status", "binaries", "continuous",
-          "constraints", "build_s", "solve_s", "rho", "rho_check", "message"]  # fmt: skip
+FIELDS = ["scenario", "cost", "T", "encoding", "solver", "strategy", "status", "binaries",
+          "continuous", "constraints", "build_s", "solve_s", "cpu_s", "nodes", "rho",
+          "rho_check", "objective", "path", "message"]  # fmt: skip
 
 
-def solve_all(out: Path, horizons: list[int], time_limit: float) -> list[dict]:
+def _scenario(name: str, cost: str):
+    sc = load_scenario(BENCH / f"{name}.toml")
+    if cost == "none":
+        sc.cost = None
+    else:
+        assert sc.cost is not None and f"{sc.cost.norm} {sc.cost.weight:g}" == cost, sc.cost
+    return sc
+
+
+def default_config(sc) -> tuple[str, str, str]:
+    """What stlc.plan picks for the scenario when neither solver nor strategy is given."""
+    return ("standard", *AUTO[cost_class(sc.cost)])
+
+
+def solve_all(out: Path, horizons: list[int], time_limit: float, configs: list) -> list[dict]:
     path = out / "mip.csv"
     rows = list(csv.DictReader(path.open())) if path.exists() else []
-    done = {(r["scenario"], int(r["T"]), r["encoding"], r["solver"]) for r in rows}
-    todo = [(s, T, e, v) for s in SCENARIOS for T in horizons for e in ENCODINGS
-            for v in SOLVERS if (s, T, e, v) not in done]  # fmt: skip
+    done = {(r["scenario"], r["cost"], int(r["T"]), r["encoding"], r["solver"], r["strategy"])
+            for r in rows}  # fmt: skip
+    todo = [(n, c, T, *cfg) for n in SCENARIOS for c in COSTS for T in horizons
+            for cfg in configs if (n, c, T, *cfg) not in done]  # fmt: skip
     new = not path.exists()
     with path.open("a", newline="") as fh:
         writer = csv.DictWriter(fh, FIELDS)
         if new:
             writer.writeheader()
-        for name, T, enc, solver in tqdm(todo, desc="solves", disable=not todo):
-            sc = load_scenario(BENCH / f"{name}.toml")
-            p = sc.plan(horizon=T, solver=solver, encoding=enc, time_limit=time_limit)
-            row = {"scenario": name, "T": T, "encoding": enc, "solver": solver,
-                   "status": p.status, "binaries": p.sizes.get("binary"),
+        for name, cost, T, enc, solver, strategy in tqdm(todo, desc="solves", disable=not todo):
+            sc = _scenario(name, cost)
+            p = sc.plan(horizon=T, solver=solver, encoding=enc, strategy=strategy,
+                        time_limit=time_limit)  # fmt: skip
+            penalty = 0.0 if sc.cost is None or p.u is None else sc.cost.weight * abs(p.u).sum()
+            row = {"scenario": name, "cost": cost, "T": T, "encoding": enc, "solver": solver,
+                   "strategy": strategy, "status": p.status, "binaries": p.sizes.get("binary"),
                    "continuous": p.sizes.get("continuous"),
                    "constraints": p.sizes.get("constraints"), "build_s": p.build_time,
-                   "solve_s": p.solve_time, "rho": p.rho, "rho_check": p.rho_check,
+                   "solve_s": p.solve_time, "cpu_s": p.info.get("solve_cpu_time"),
+                   "nodes": p.info.get("nodes"), "rho": p.rho, "rho_check": p.rho_check,
+                   "objective": p.rho - penalty, "path": "; ".join(p.info.get("path", [])),
                    "message": p.message}  # fmt: skip
             writer.writerow(row)
             fh.flush()
@@ -61,34 +93,43 @@ def solve_all(out: Path, horizons: list[int], time_limit: float) -> list[dict]:
     return rows
 
 
-def print_solves(rows: list[dict], horizons: list[int]) -> None:
-    get = {(r["scenario"], int(r["T"]), r["encoding"], r["solver"]): r for r in rows}
+def _ok(r: dict) -> bool:
+    return (r["status"] == "optimal" and float(r["rho_check"]) > 0
+            and abs(float(r["rho"]) - float(r["rho_check"])) <= 1e-6)  # fmt: skip
+
+
+def print_solves(rows: list[dict], horizons: list[int], configs: list) -> None:
+    get = {(r["scenario"], r["cost"], int(r["T"]), r["encoding"], r["solver"], r["strategy"]): r
+           for r in rows}  # fmt: skip
+    labels = [f"{s}/{g}" if e == "standard" else f"red/{s}" for e, s, g in configs]
+    speedups = []
     for name in SCENARIOS:
-        print(f"\n{name}: binaries, build [s] (standard), solve [s] per encoding/solver; "
-              "ok = optimal and |rho - rho_check| <= 1e-6 and rho_check > 0")  # fmt: skip
-        print(f"{'T':>4}{'bin std':>9}{'bin red':>9}{'build':>8}"
-              + "".join(f"{e[:3] + '/' + s:>12}" for e in ENCODINGS for s in SOLVERS)
-              + f"{'rho_check':>11}  ok")  # fmt: skip
-        for T in horizons:
-            cells = [get.get((name, T, e, s)) for e in ENCODINGS for s in SOLVERS]
-            if any(c is None for c in cells):
-                continue
-            ok = all(c["status"] == "optimal" and abs(float(c["rho"]) - float(c["rho_check"]))
-                     <= 1e-6 and float(c["rho_check"]) > 0 for c in cells)  # fmt: skip
-            std = get[(name, T, "standard", "HIGHS")]
-            red = get[(name, T, "reduced", "HIGHS")]
-            times = "".join(f"{float(c['solve_s']):>12.3f}" if c["status"] == "optimal"
-                            else f"{c['status']:>12}" for c in cells)  # fmt: skip
-            print(f"{T:>4}{std['binaries']:>9}{red['binaries']:>9}{float(std['build_s']):>8.3f}"
-                  f"{times}{float(std['rho_check']):>11.4f}  {'yes' if ok else 'NO'}")  # fmt: skip
-    for enc in ENCODINGS[1:]:
-        for s in SOLVERS:
-            ratios = [float(get[(n, T, enc, s)]["solve_s"]) / float(get[(n, T, "standard", s)]
-                      ["solve_s"]) for n in SCENARIOS for T in horizons
-                      if (n, T, enc, s) in get and (n, T, "standard", s) in get]  # fmt: skip
-            if ratios:
-                print(f"solve time {enc} / standard with {s}: geometric mean "
-                      f"{statistics.geometric_mean(ratios):.2f} over {len(ratios)} problems")
+        for cost in COSTS:
+            default = default_config(_scenario(name, cost))
+            print(f"\n{name}, cost {cost}: solve [s] per solver/strategy (standard encoding "
+                  f"unless 'red'); default {default[1]}/{default[2]}; today = HIGHS/direct; ok "
+                  "= all optimal, |rho - rho_check| <= 1e-6, rho_check > 0, objectives within "
+                  "1e-5")  # fmt: skip
+            print(f"{'T':>4}{'bin':>6}" + "".join(f"{lab:>15}" for lab in labels)
+                  + f"{'today/default':>15}{'cpu ratio':>11}{'rho':>8}  ok")  # fmt: skip
+            for T in horizons:
+                cells = [get.get((name, cost, T, *cfg)) for cfg in configs]
+                base = get.get((name, cost, T, *configs[0]))
+                dflt = get.get((name, cost, T, *default))
+                if any(c is None for c in cells) or dflt is None:
+                    continue
+                objs = [float(c["objective"]) for c in cells]
+                ok = all(_ok(c) for c in cells) and max(objs) - min(objs) <= 1e-5
+                times = "".join(f"{float(c['solve_s']):>15.3f}" if c["status"] == "optimal"
+                                else f"{c['status']:>15}" for c in cells)  # fmt: skip
+                ratio = float(base["solve_s"]) / float(dflt["solve_s"])
+                cpu = float(base["cpu_s"]) / float(dflt["cpu_s"])
+                speedups.append(ratio)
+                print(f"{T:>4}{base['binaries']:>6}{times}{ratio:>15.1f}{cpu:>11.1f}"
+                      f"{float(dflt['rho_check']):>8.4f}  {'yes' if ok else 'NO'}")  # fmt: skip
+    if speedups:
+        print(f"\ntoday / default solve time: min {min(speedups):.1f}x, geometric mean "
+              f"{statistics.geometric_mean(speedups):.1f}x over {len(speedups)} problems")
 
 
 def build_scaling(rows: list[dict], repeat: int = 5) -> None:
@@ -117,12 +158,13 @@ def build_scaling(rows: list[dict], repeat: int = 5) -> None:
         print(f"{enc}: build = {icept * 1e3:.1f} ms + {slope * 1e6:.1f} us * T "
               f"(largest deviation from the line {worst:.0%}); "
               f"T = 200 / T = 100: {med[200, enc] / med[100, enc]:.2f}")  # fmt: skip
-    solve = [r for r in rows if (r["scenario"], r["T"], r["encoding"], r["solver"])
-             == ("reach_avoid", "50", "standard", "HIGHS")]  # fmt: skip
+    _, solver, strategy = default_config(sc)
+    key = ("reach_avoid", "l1 0.01", "50", "standard", solver, strategy)
+    solve = [r for r in rows if tuple(r[k] for k in FIELDS[:6]) == key]
     if solve:
         s = float(solve[0]["solve_s"])
-        print(f"T = 50: build {med[50, 'standard'] * 1e3:.1f} ms / HiGHS solve {s:.3f} s = "
-              f"{med[50, 'standard'] / s:.1%} (acceptance < 20 %)")
+        print(f"T = 50: build {med[50, 'standard'] * 1e3:.1f} ms / default ({solver}) solve "
+              f"{s:.3f} s = {med[50, 'standard'] / s:.1%} (acceptance < 20 %)")
 
 
 def _line(xs: list[float], ys: list[float]) -> tuple[float, float]:
@@ -138,12 +180,14 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=Path("out/mip"), help="output directory")
     ap.add_argument("--horizons", default="10,20,30,40,50", help="horizons of part 1")
     ap.add_argument("--time-limit", type=float, default=600.0, help="per solve [s]")
+    ap.add_argument("--reduced", action="store_true", help="also the reduced encoding")
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     horizons = [int(h) for h in args.horizons.split(",")]
     t0 = time.perf_counter()
-    rows = solve_all(args.out, horizons, args.time_limit)
-    print_solves(rows, horizons)
+    configs = CONFIGS + (REDUCED if args.reduced else [])
+    rows = solve_all(args.out, horizons, args.time_limit, configs)
+    print_solves(rows, horizons, configs)
     build_scaling(rows)
     print(f"\nresults in {args.out / 'mip.csv'} ({time.perf_counter() - t0:.0f} s)")
 

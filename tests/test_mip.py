@@ -290,3 +290,44 @@ def test_box_robustness_bound_tightens_big_m():
     enc = compile_mip(phi, sig, bounds={s: (-10, 10) for s in SIGNALS})
     assert enc.big_m == pytest.approx(10.5)
     assert maximise(enc) == pytest.approx(0.5)  # signals free within their bounds
+
+
+# ------------------------------------------------------------------------------ MIP starts
+@pytest.mark.parametrize("encoding", ["standard", "reduced"])
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(case=formula_and_signal(ALL_OPS))
+def test_mip_start_satisfies_every_row_with_the_monitor_rho(case, encoding):
+    """The start of .start (stlc.backends.mip.start) at signal values y: rho is the monitor's
+    robustness at y, and with the signal variables fixed at y every row of the encoding holds
+    at the start's values (checked by cvxpy's own constraint residuals)."""
+    node, sig = case
+    phi = Formula(node, SIGNALS)
+    T = len(sig["x"])
+    vars_ = {s: cp.Variable(T) for s in SIGNALS}
+    bounds = {s: (float(v.min()) - 1.0, float(v.max()) + 0.5) for s, v in sig.items()}
+    enc = compile_mip(phi, vars_, encoding=encoding, bounds=bounds)
+    start = enc.start(sig)
+    assert start.rho == pytest.approx(phi.robustness(sig), abs=1e-9)
+    if enc.static:
+        return
+    for s in SIGNALS:
+        vars_[s].value = sig[s]
+    for var, value in start.values.items():
+        var.value = value
+    if enc.binaries is not None:
+        assert set(np.unique(enc.binaries.value)) <= {0.0, 1.0}
+    lo, hi = enc.aux.attributes["bounds"]
+    assert np.all(enc.aux.value >= lo - 1e-9) and np.all(enc.aux.value <= hi + 1e-9)
+    for con in enc.constraints:
+        assert np.max(con.violation()) <= 1e-9, con
+
+
+def test_mip_start_rejects_bad_signals():
+    phi = Formula(Eventually(0, 2, Pred(X, ">=", Num(1.0))), ("x",))
+    enc = compile_mip(phi, {"x": cp.Variable(4)}, bounds={"x": (-5, 5)})
+    with pytest.raises(DataError, match="no values for signal 'x'"):
+        enc.start({"y": np.zeros(4)})
+    with pytest.raises(DataError, match=r"shape \(3,\), expected \(4,\)"):
+        enc.start({"x": np.zeros(3)})
+    with pytest.raises(DataError, match="not finite"):
+        enc.start({"x": np.array([0.0, np.nan, 0.0, 0.0])})

@@ -183,10 +183,16 @@ def _highs_solve(
         "mip_gap": float(info.mip_gap),
         "solver_time": float(h.getRunTime()),
         "nodes": int(info.mip_node_count),
+        "lp_iterations": int(info.simplex_iteration_count),
         "solver_status": status,
     }
     return {"status": status, "x": x, "objective": float(info.objective_function_value),
             "stats": stats}  # fmt: skip
+
+
+def _finite(v: float) -> float | None:
+    """A bound for SCIP: None for an infinite one."""
+    return None if np.isinf(v) else float(v)
 
 
 def _scip_solve(
@@ -200,8 +206,7 @@ def _scip_solve(
     n = form.c.size
     kinds = np.full(n, "C")
     kinds[form.integer] = "I"
-    bound = (lambda v: None if np.isinf(v) else float(v))
-    xs = [model.addVar(lb=bound(form.lb[j]), ub=bound(form.ub[j]), obj=float(form.c[j]),
+    xs = [model.addVar(lb=_finite(form.lb[j]), ub=_finite(form.ub[j]), obj=float(form.c[j]),
                        vtype=kinds[j]) for j in range(n)]  # fmt: skip
     A, b = form.A, form.b
 
@@ -243,6 +248,7 @@ def _scip_solve(
     with contextlib.suppress(Exception):
         stats["mip_gap"] = float(model.getGap())
         stats["nodes"] = int(model.getNNodes())
+        stats["lp_iterations"] = int(model.getNLPIterations())
     objective = float(model.getObjVal()) if has_solution else float("nan")
     return {"status": status, "x": x, "objective": objective, "stats": stats}
 
@@ -290,7 +296,7 @@ def run(
         columns = _start_columns(data, start or {})
     except cp.error.SolverError as err:
         return SolveOutcome("error", f"{solver} cannot take this problem: {err}")
-    compiled = time.perf_counter()
+    compiled, cpu = time.perf_counter(), time.process_time()
     opts = _options(solver, time_limit, dict(solver_options or {}))
     solve = _highs_solve if solver == "HIGHS" else _scip_solve
     try:
@@ -302,6 +308,7 @@ def run(
     solved = time.perf_counter()
     status, message, has_solution = _outcome(solver, raw)
     info = dict(raw["stats"])
+    info["solve_cpu_time"] = time.process_time() - cpu  # the process's CPU: less load-bound
     info["start_given"] = bool(columns[0].size)
     if has_solution:
         try:
