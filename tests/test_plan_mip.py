@@ -159,3 +159,102 @@ def test_reachable_bounds_contain_every_trajectory():
     one = LinearSystem([[1.0]], [[1.0]], [[1.0]], [[0.0]], u_bounds=(-1, 1))
     lo, hi = reachable_bounds(one, np.array([3.0]), 5)
     assert np.allclose(lo[:, 0], 3 - np.arange(6)) and np.allclose(hi[:, 0], 3 + np.arange(6))
+
+
+# ------------------------------------------------------------ strategies and incumbents
+def _integrator():
+    """x+ = x + u, |u| <= 1, x0 = 0: x_3 in [-3, 3]."""
+    return LinearSystem([[1.0]], [[1.0]], [[1.0]], [[0.0]], u_bounds=(-1, 1))
+
+
+@pytest.mark.parametrize("solver", ["HIGHS", "SCIP"])
+@pytest.mark.parametrize("strategy", ["satisfy", "direct"])
+def test_unsatisfiable_spec_gives_the_least_violating_plan(strategy, solver):
+    """eventually[0,3] (x >= 5 or x <= -6) with x_k in [-k, k]: the best is x_3 = 3, rho = 3 -
+    5 = -2 (the other disjunct gives at best -3). satisfy first finds rho >= 0 infeasible and
+    falls back; direct solves the least-violating problem at once."""
+    phi = stlc.parse("signal x\nspec s := eventually[0, 3] (x >= 5 or x <= -6)\n").formula()
+    p = plan(phi, _integrator(), [0.0], 3, solver=solver, strategy=strategy)
+    assert p.status == "optimal", p.message
+    assert p.rho == pytest.approx(-2.0, abs=1e-7) and p.rho_check == pytest.approx(-2.0, abs=1e-7)
+    assert p.x[3, 0] == pytest.approx(3.0, abs=1e-7)
+    if strategy == "satisfy":
+        assert p.info["path"] == ["satisfy (rho >= 0): infeasible", "least-violating: optimal"]
+        assert "no plan satisfies the spec" in p.message
+    else:
+        assert p.info["path"] == ["solve: optimal"]
+
+
+@pytest.mark.parametrize("solver", ["HIGHS", "SCIP"])
+def test_satisfy_and_direct_reach_the_same_optimum(solver):
+    sc = load_scenario(BENCH / "either_or.toml")
+    for cost in (None, sc.cost):
+        a = sc.plan(horizon=10, solver=solver, strategy="satisfy", cost=cost)
+        b = sc.plan(horizon=10, solver=solver, strategy="direct", cost=cost)
+        check(a), check(b)
+        w = 0.0 if cost is None else cost.weight
+        assert a.rho - w * np.abs(a.u).sum() == pytest.approx(b.rho - w * np.abs(b.u).sum(),
+                                                              abs=1e-5)  # fmt: skip
+        assert a.info["path"] == ["satisfy (rho >= 0): optimal"]
+
+
+@pytest.mark.parametrize("solver", ["HIGHS", "SCIP"])
+def test_incumbent_is_a_mip_start_and_a_bound(solver):
+    """A plan handed back as warm_start: its robustness (recomputed by rolling its inputs out)
+    is the lower bound on rho, the solver gets it as a start, the optimum is unchanged; with
+    the L1 cost it is only a start (no bound on rho)."""
+    sc = load_scenario(BENCH / "reach_avoid.toml")
+    first = sc.plan(horizon=10, solver=solver, cost=None)
+    check(first)
+    again = sc.plan(horizon=10, solver=solver, cost=None, warm_start=first)
+    check(again)
+    assert again.rho == pytest.approx(first.rho, abs=1e-6)
+    assert again.info["start_given"]
+    assert again.info["path"][0] == f"incumbent: the warm start, rho {first.rho_check:.6g}"
+    assert again.info["path"][1].startswith(f"solve (rho >= {first.rho_check:.6g}")
+    costly = sc.plan(horizon=10, solver=solver, warm_start={"u": first.u})
+    check(costly)
+    assert costly.info["start_given"]
+    assert costly.info["path"][1] == "solve: optimal"  # strategy auto with a cost: direct
+
+
+def test_smooth_incumbent():
+    sc = load_scenario(BENCH / "reach_avoid.toml")
+    p = sc.plan(horizon=10, cost=None, warm_start="smooth")
+    check(p)
+    assert p.info["path"][0].startswith("incumbent: the smooth plan, rho ")
+    assert p.rho == pytest.approx(0.5, abs=1e-6)  # half the goal box's width
+
+
+def test_incumbent_outside_the_state_bounds_is_not_used():
+    """Inputs that drive the state out of its bounds: no start, a note, the same optimum."""
+    sc = load_scenario(BENCH / "reach_avoid.toml")
+    u = np.full((11, 2), -1.0)  # px, py leave [0, 10] below at once
+    p = sc.plan(horizon=10, cost=None, warm_start={"u": u})
+    check(p)
+    assert p.info["path"][0] == "no incumbent: the warm start leaves the state bounds at t = 2"
+    assert not p.info["start_given"]
+
+
+@pytest.mark.parametrize(("warm_start", "match"), [
+    ({"u": np.zeros((5, 2))}, r"inputs of shape \(5, 2\), expected \(11, 2\)"),
+    ({"u": np.full((11, 2), np.nan)}, "NaN or inf"),
+    ({"u": [["a", "b"]] * 11}, "not numbers"),
+    ({"x": np.zeros((11, 4))}, "exactly the key 'u'"),
+    ("warm", "must be a Plan"),
+    (3.0, "must be a Plan"),
+])  # fmt: skip
+def test_bad_incumbent_is_a_clear_error(warm_start, match):
+    sc = load_scenario(BENCH / "reach_avoid.toml")
+    with pytest.raises(DataError, match=match):
+        sc.plan(horizon=10, warm_start=warm_start)
+
+
+def test_failed_plan_as_incumbent_and_bad_strategy():
+    sc = load_scenario(BENCH / "reach_avoid.toml")
+    failed = sc.plan(horizon=10, rho_min=0.6)
+    assert failed.status == "infeasible"
+    with pytest.raises(DataError, match="the plan has no solution"):
+        sc.plan(horizon=10, warm_start=failed)
+    with pytest.raises(DataError, match="strategy must be one of auto, satisfy, direct"):
+        sc.plan(horizon=10, strategy="fast")
