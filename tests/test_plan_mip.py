@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
+import cvxpy as cp
 import numpy as np
 import pytest
 
 import stlc
+from stlc.backends.mip import compile_mip
 from stlc.errors import DataError, NonlinearPredicateError
 from stlc.scenario import load_scenario
 from stlc.synth import Cost, LinearSystem, plan
@@ -258,3 +261,38 @@ def test_failed_plan_as_incumbent_and_bad_strategy():
         sc.plan(horizon=10, warm_start=failed)
     with pytest.raises(DataError, match="strategy must be one of auto, satisfy, direct"):
         sc.plan(horizon=10, strategy="fast")
+
+
+# ------------------------------------------------------------------- API input checks
+@pytest.mark.parametrize(("matrices", "match"), [
+    (([[np.nan]], [[1]], [[1]], [[0]]), "LinearSystem: A must be finite"),
+    (([[1]], [[np.inf]], [[1]], [[0]]), "LinearSystem: B must be finite"),
+    (([[1, 0], [0]], [[1], [1]], [[1, 0]], [[0]]), r"LinearSystem: A must be a \(rectangular\)"),
+    (([[1]], [["a"]], [[1]], [[0]]), r"LinearSystem: B must be a \(rectangular\) array"),
+])  # fmt: skip
+def test_linear_system_needs_finite_rectangular_matrices(matrices, match):
+    with pytest.raises(DataError, match=match):
+        LinearSystem(*matrices)
+
+
+@pytest.mark.parametrize("horizon", [float("nan"), float("inf"), 3.5, -1, "ten", None])
+def test_plan_horizon_must_be_a_whole_number(horizon):
+    phi = stlc.parse("signal x\nspec s := eventually[0, 3] x >= 1\n").formula()
+    with pytest.raises(DataError, match="the planning horizon must be a whole number >= 0"):
+        plan(phi, _integrator(), [0.0], horizon)
+
+
+def test_plan_refuses_a_huge_build_before_building():
+    phi = stlc.parse("signal x\nspec s := eventually[0, 3] x >= 1\n").formula()
+    t0 = time.perf_counter()
+    with pytest.raises(DataError, match="too large to build"):
+        plan(phi, _integrator(), [0.0], 10**9)
+    assert time.perf_counter() - t0 < 1.0  # refused, not attempted
+    with pytest.raises(DataError, match=r"x0 must be a \(rectangular\) array"):
+        plan(phi, _integrator(), [[0.0], [1.0, 2.0]], 4)
+
+
+def test_bounds_for_an_unknown_signal_are_refused():
+    phi = stlc.parse("signal x\nspec s := eventually[0, 3] x >= 1\n").formula()
+    with pytest.raises(DataError, match=r"bounds for unknown signal\(s\) 'z'; the signals are 'x'"):
+        compile_mip(phi, {"x": cp.Variable(4)}, bounds={"x": (-5, 5), "z": (0, 1)})

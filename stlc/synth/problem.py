@@ -15,7 +15,7 @@ import numpy as np
 
 from stlc.core import formula_signals
 from stlc.errors import DataError
-from stlc.formula import Formula
+from stlc.formula import Formula, check_build_size
 
 
 @dataclass
@@ -37,8 +37,12 @@ class LinearSystem:
     dt: float = 1.0
 
     def __post_init__(self) -> None:
-        self.A, self.B, self.C, self.D = (np.atleast_2d(np.asarray(m, dtype=float))
-                                          for m in (self.A, self.B, self.C, self.D))
+        self.A, self.B, self.C, self.D = (np.atleast_2d(_array(m, f"LinearSystem: {name}"))
+                                          for m, name in zip((self.A, self.B, self.C, self.D),
+                                                             "ABCD", strict=True))  # fmt: skip
+        for name in "ABCD":
+            if not np.all(np.isfinite(getattr(self, name))):
+                raise DataError(f"LinearSystem: {name} must be finite (no NaN or inf)")
         n, m, p = self.A.shape[0], self.B.shape[1], self.C.shape[0]
         expected = {"A": (n, n), "B": (n, m), "C": (p, n), "D": (p, m)}
         for name, shape in expected.items():
@@ -64,6 +68,15 @@ class LinearSystem:
     @property
     def n_outputs(self) -> int:
         return self.C.shape[0]
+
+
+def _array(value: Any, what: str) -> np.ndarray:
+    """``value`` as a float array, or a DataError naming ``what`` (ragged rows, non-numbers)."""
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise DataError(f"{what} must be a (rectangular) array of numbers, got {value!r}") \
+            from None
 
 
 def _positive_dt(dt: Any, owner: str) -> float:
@@ -250,7 +263,7 @@ def plan_problem(
     :class:`stlc.synth.smooth.SmoothPlanner`). Bad input raises a
     :class:`~stlc.errors.StlcError`.
     """
-    x0 = np.asarray(x0, dtype=float).reshape(-1)
+    x0 = _array(x0, "x0").reshape(-1)
     if x0.shape != (system.n_states,):
         raise DataError(f"x0 has {x0.size} entries, the system has {system.n_states} states")
     if not np.all(np.isfinite(x0)):
@@ -267,8 +280,12 @@ def plan_problem(
         raise DataError(f"rho_min must be a finite number, got {rho_min}")
     if time_limit is not None and not (np.isfinite(time_limit) and time_limit > 0):
         raise DataError(f"time_limit must be a positive number of seconds, got {time_limit}")
-    if int(horizon) != horizon or horizon < 0:
-        raise DataError(f"the planning horizon must be a whole number >= 0, got {horizon}")
+    try:
+        whole = float(horizon).is_integer() and horizon >= 0
+    except (TypeError, ValueError, OverflowError):
+        whole = False
+    if not whole:
+        raise DataError(f"the planning horizon must be a whole number >= 0, got {horizon!r}")
     horizon = int(horizon)
     dt = float(getattr(system, "dt", 1.0))
     need = formula.horizon(dt)
@@ -277,6 +294,7 @@ def plan_problem(
             f"planning horizon {horizon} is shorter than the horizon of spec "
             f"'{formula.name}' ({need} samples): use horizon >= {need}"
         )
+    check_build_size(formula, horizon + 1)
     return PlanProblem(
         formula=formula,
         system=system,

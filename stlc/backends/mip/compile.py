@@ -199,6 +199,10 @@ def compile_mip(
     if not (math.isfinite(dt) and dt > 0):
         raise DataError(f"dt must be a positive number, got {dt}")
     used, exprs, length = _signal_expressions(node, signals)
+    unknown = sorted(set(bounds or {}) - set(signals))
+    if unknown:
+        raise DataError(f"bounds for unknown signal(s) {', '.join(map(repr, unknown))}; the "
+                        f"signals are {', '.join(map(repr, signals))}")  # fmt: skip
     need = horizon(node, dt) + 1
     if length < need:
         raise DataError(
