@@ -35,6 +35,7 @@ from tqdm import tqdm
 
 from stlc.scenario import load_scenario
 from stlc.synth.mip import AUTO, cost_class
+from stlc.synth.mip_solvers import DEFAULT_REL_GAP as GAP
 
 BENCH = Path(__file__).resolve().parents[1] / "specs" / "benchmarks"
 SCENARIOS = ("reach_avoid", "either_or")
@@ -109,7 +110,7 @@ def print_solves(rows: list[dict], horizons: list[int], configs: list) -> None:
             print(f"\n{name}, cost {cost}: solve [s] per solver/strategy (standard encoding "
                   f"unless 'red'); default {default[1]}/{default[2]}; today = HIGHS/direct; ok "
                   "= all optimal, |rho - rho_check| <= 1e-6, rho_check > 0, objectives within "
-                  "1e-5")  # fmt: skip
+                  "the solvers' relative gap 1e-4")  # fmt: skip
             print(f"{'T':>4}{'bin':>6}" + "".join(f"{lab:>15}" for lab in labels)
                   + f"{'today/default':>15}{'cpu ratio':>11}{'rho':>8}  ok")  # fmt: skip
             for T in horizons:
@@ -119,17 +120,19 @@ def print_solves(rows: list[dict], horizons: list[int], configs: list) -> None:
                 if any(c is None for c in cells) or dflt is None:
                     continue
                 objs = [float(c["objective"]) for c in cells]
-                ok = all(_ok(c) for c in cells) and max(objs) - min(objs) <= 1e-5
+                ok = all(_ok(c) for c in cells) and max(objs) - min(objs) <= GAP * max(objs)
                 times = "".join(f"{float(c['solve_s']):>15.3f}" if c["status"] == "optimal"
                                 else f"{c['status']:>15}" for c in cells)  # fmt: skip
                 ratio = float(base["solve_s"]) / float(dflt["solve_s"])
                 cpu = float(base["cpu_s"]) / float(dflt["cpu_s"])
-                speedups.append(ratio)
+                speedups.append((ratio, cpu))
                 print(f"{T:>4}{base['binaries']:>6}{times}{ratio:>15.1f}{cpu:>11.1f}"
                       f"{float(dflt['rho_check']):>8.4f}  {'yes' if ok else 'NO'}")  # fmt: skip
-    if speedups:
-        print(f"\ntoday / default solve time: min {min(speedups):.1f}x, geometric mean "
-              f"{statistics.geometric_mean(speedups):.1f}x over {len(speedups)} problems")
+    for i, what in enumerate(("wall", "CPU")):
+        r = [pair[i] for pair in speedups]
+        if r:
+            print(f"today / default solve time ({what}): min {min(r):.1f}x, geometric mean "
+                  f"{statistics.geometric_mean(r):.1f}x over {len(r)} problems")
 
 
 def build_scaling(rows: list[dict], repeat: int = 5) -> None:

@@ -7,7 +7,9 @@ first, cold solve of an episode builds the problem and is not counted). Wall tim
 (``time.perf_counter``) is what a robot waits for; CPU time (``time.process_time``) is what the
 solve costs when the machine is shared (the two differ by the load of other processes). Writes
 ``mpc_timing.csv`` (one row per re-solve) and ``mpc_timing.png``, and prints the median and the
-10-90 % spread per backend and N with the ratios time(N)/time(2).
+10-90 % spread per backend and N with the ratios time(N)/time(2), and for the MIP the split of
+a re-solve into building the program (0 when re-used), cvxpy's compilation (re-applying the
+parameters) and the solver (the backends' ``timings``).
 
     PYTHONPATH=. python bench/mpc_timing.py --out out/mpc_timing            # both, N = 1..6
     PYTHONPATH=. python bench/mpc_timing.py --backend smooth --N 2 6
@@ -29,8 +31,8 @@ from stlc.loco.romsim import simulate
 
 #: Pushes of the default run: recoverable ones from four directions and phases.
 PUSHES = ("200@270:0.25", "160@90:0.5", "240@0:0", "200@180:0.75")
-FIELDS = ("backend", "N", "push", "step", "elapsed", "wall", "cpu", "status", "spec",
-          "rho_check")
+FIELDS = ("backend", "N", "push", "step", "elapsed", "wall", "cpu", "build", "compile",
+          "solver", "status", "spec", "rho_check")
 
 
 def time_episode(mpc: StlMpc, push: Push) -> list[dict]:
@@ -49,16 +51,23 @@ def time_episode(mpc: StlMpc, push: Push) -> list[dict]:
             if state["stance"] is not None and stance is not state["stance"]:
                 state["step"] += 1
             state["stance"] = stance
+            for b in mpc._backends.values():  # the MIP backends' split (stlc.loco.mpc_mip)
+                if hasattr(b, "timings"):
+                    b.timings = {}
             w0, c0 = time.perf_counter(), time.process_time()
             plan = mpc.solve(x, stance, elapsed, foot)
             wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+            split = {k: sum(getattr(b, "timings", {}).get(k, 0.0) for b in mpc._backends.values())
+                     for k in ("build", "compile", "solve")}  # fmt: skip
             step = state["step"]
             if step == 0 and elapsed == 0.0:  # romsim starts the push at phase x this T^0
                 state["push_at"] = push.phase * float(plan.T[0])
             pushed = step == 0 and elapsed >= state["push_at"] - 1e-9
             if pushed or step == 1:
                 rows.append({"push": str(push), "step": step, "elapsed": round(elapsed, 4),
-                             "wall": wall, "cpu": cpu, "status": plan.status,
+                             "wall": wall, "cpu": cpu, "build": split["build"],
+                             "compile": split["compile"], "solver": split["solve"],
+                             "status": plan.status,
                              "spec": plan.spec, "rho_check": plan.rho_check})  # fmt: skip
             return plan
 
@@ -78,6 +87,8 @@ def summarize(rows: list[dict]) -> dict[tuple[str, int], dict[str, float]]:
             stats[f"{what}_p10"] = float(np.percentile(v, 10))
             stats[f"{what}_p90"] = float(np.percentile(v, 90))
             stats[f"{what}_max"] = float(v.max())
+        for what in ("build", "compile", "solver"):
+            stats[f"{what}_median"] = float(np.median([float(r[what]) for r in sel]))
         stats["fallbacks"] = sum(r["status"] == "fallback" for r in sel)
         out[key] = stats
     return out
@@ -163,11 +174,19 @@ def main() -> None:
                 print(f"{backend}: time(N={N})/time(N=2) = "
                       f"{s['wall_median'] / base['wall_median']:.2f} (wall), "
                       f"{s['cpu_median'] / base['cpu_median']:.2f} (cpu)")  # fmt: skip
+    for (backend, N), s in summary.items():
+        if backend == "mip":
+            share = (s["build_median"] + s["compile_median"]) / s["solver_median"]
+            print(f"mip N = {N}: median build {1000 * s['build_median']:.1f} ms + cvxpy "
+                  f"{1000 * s['compile_median']:.1f} ms per re-solve, solver "
+                  f"{1000 * s['solver_median']:.1f} ms: build / solve = {share:.1%}")
     if "smooth" in backends and "mip" in backends:
         for N in args.N:
             if ("smooth", N) in summary and ("mip", N) in summary:
-                r = summary[("mip", N)]["wall_median"] / summary[("smooth", N)]["wall_median"]
-                print(f"N = {N}: mip/smooth median wall time = {r:.1f}")
+                mip, smooth = summary[("mip", N)], summary[("smooth", N)]
+                print(f"N = {N}: mip/smooth median time = "
+                      f"{mip['wall_median'] / smooth['wall_median']:.1f} (wall), "
+                      f"{mip['cpu_median'] / smooth['cpu_median']:.1f} (cpu)")
     png = plot(summary, args.out / f"mpc_timing{tag}.png", args.spec)
     print(f"\nwrote {csv_path} and {png}")
 

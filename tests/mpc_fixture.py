@@ -16,6 +16,7 @@ behaviour change is intended, and say so in the commit)::
 
     python tests/mpc_fixture.py            # both records
     python tests/mpc_fixture.py --plans    # mpc_plans.npz only
+    python tests/mpc_fixture.py --plans --backend mip   # only the MIP backend's plans
 """
 
 from __future__ import annotations
@@ -191,10 +192,15 @@ def read_grid() -> list[dict[str, str]]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--plans", action="store_true", help="record mpc_plans.npz only")
+    ap.add_argument("--backend", choices=BACKENDS,
+                    help="re-record this backend's plans only (the others' are kept)")
     args = ap.parse_args()
     FIXTURES.mkdir(exist_ok=True)
     record: dict[str, np.ndarray] = {}
-    for backend in BACKENDS:
+    if args.backend is not None:
+        with np.load(PLANS) as f:
+            record = {k: f[k] for k in f.files if not k.startswith(f"{args.backend}/")}
+    for backend in BACKENDS if args.backend is None else (args.backend,):
         for key, plan in solves(backend):
             record.update({f"{key}/{name}": v for name, v in plan_record(plan).items()})
             print(key, plan.status, plan.spec, f"rho_check {plan.rho_check:.4f}", flush=True)

@@ -215,10 +215,10 @@ def test_incumbent_is_a_mip_start_and_a_bound(solver):
     assert again.info["start_given"]
     assert again.info["path"][0] == f"incumbent: the warm start, rho {first.rho_check:.6g}"
     assert again.info["path"][1].startswith(f"solve (rho >= {first.rho_check:.6g}")
-    costly = sc.plan(horizon=10, solver=solver, warm_start={"u": first.u})
+    costly = sc.plan(horizon=10, solver=solver, strategy="direct", warm_start={"u": first.u})
     check(costly)
     assert costly.info["start_given"]
-    assert costly.info["path"][1] == "solve: optimal"  # strategy auto with a cost: direct
+    assert costly.info["path"][1] == "solve: optimal"  # no bound on rho
 
 
 def test_smooth_incumbent():

@@ -1,4 +1,4 @@
-"""The MIP STL-MPC backend: eq. 4-9 as a mixed-integer linear program (cvxpy, HiGHS), T fixed.
+"""The MIP STL-MPC backend: eq. 4-9 as a mixed-integer linear program (cvxpy, SCIP), T fixed.
 
 The dynamics (5) are bilinear in (T, x), so the step durations are fixed per solve and the
 knots follow ``x+ = A(T^j) x + B(T^j) u`` (:func:`stlc.loco.rom.discrete_matrices`): T^j = T_nom
@@ -13,13 +13,24 @@ Robustness is exact (``stlc.compile_mip``, big-M from the signal bounds below, w
 imposed on the variables so that M is valid), but the predicates that are not linear in the
 signals -- sigma, zeta (products of CoM position and velocity), the reach (a square) and the
 inner-side branch (side * p_com_y, linear because side is data) -- are linearised at the warm
-start's signals, as is the collision function (its CasADi Jacobian) when given. The input cost
-is w * sum |u| (an L1 norm keeps the program a MILP for HiGHS; the paper's squared norm would
-make it a MIQP that only SCIP solves). ``rho`` of the plan is the MILP's (linearised)
-robustness; ``rho_check`` the exact monitor's.
+start's signals, as is the collision function (its Jacobian) when given. The input cost
+is w * sum |u| (an L1 norm keeps the program a MILP; the paper's squared norm would make it a
+MIQP). ``rho`` of the plan is the MILP's (linearised) robustness; ``rho_check`` the exact
+monitor's.
+
+**Re-solves.** The MILP is built once per backend (spec and stance legs) as a cvxpy problem
+with Parameters (:class:`Program`): the measured state, the trust region, segment 0's dynamics
+and swing heights (functions of T^0 and the time elapsed), the linearised collision
+constraint, and the nonlinear predicates' tangents (each such predicate becomes a predicate
+over a new signal, :func:`linear_predicates`). A re-solve sets the values, so cvxpy only
+re-applies them to its cached canonical form; the warm start goes to the solver as a MIP start
+(its encoding values from :meth:`stlc.backends.mip.MipEncoding.start`). A new program is built
+when the data leave the box the big-Ms were derived from (:meth:`Program.holds`).
 
 Options (``StlMpc(options=...)``): ``T0_offsets`` (default ``T0_OFFSETS``), ``encoding``
-(``"standard"``/``"reduced"``), ``time_limit`` (s, per MILP), ``solver`` (``"HIGHS"``).
+(``"standard"``/``"reduced"``), ``time_limit`` (s, per MILP), ``solver`` (default
+``stlc.synth.mip.AUTO["l1"]``, SCIP: measured in docs/locomotion-mpc.md), ``solver_options``,
+``trust``.
 """
 
 from __future__ import annotations
@@ -27,17 +38,21 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Callable
-from typing import Any
+from typing import Any, NamedTuple
 
 import cvxpy as cp
 import numpy as np
 
+from stlc.backends.linearize import linearize
 from stlc.backends.mip import compile_mip
+from stlc.core import Expr, Node, Num, Pred, Signal, affine_form, formula_signals, signals_of
 from stlc.errors import DataError
 from stlc.loco.mpc_problem import MpcProblem, Result
 from stlc.loco.plan import LocoPlan
 from stlc.loco.rom import N_INPUT, N_STATE, Y_NAMES, discrete_matrices, mirror, reset
-from stlc.synth.mip_solvers import run
+from stlc.loco.transcription import CollisionLinearisation
+from stlc.synth.mip import AUTO
+from stlc.synth.mip_solvers import SOLVERS, run
 
 #: Offsets (s) of the T^0 candidates around the warm start's T^0; () solves one MILP.
 #: Measured (docs/locomotion-mpc.md): the nominal timing alone for push recovery; on stepping
@@ -54,6 +69,10 @@ INPUT_BOUND = 20.0
 #: Trust region of the linearisation (m, m/s): each knot's CoM position and velocity stay
 #: within this of the warm start's (None: no trust region).
 TRUST: tuple[float, float] | None = (0.05, 0.25)
+
+#: Widening of the tangents' ranges (a fraction of their width at the build) for big-M: the
+#: program is re-used while the tangents at later warm starts stay within.
+LIN_PAD = 1.0
 
 _OPTIONS = ("T0_offsets", "encoding", "time_limit", "solver", "solver_options", "trust")
 
@@ -76,12 +95,20 @@ class Backend:
         self.offsets = tuple(options.get("T0_offsets", default))
         self.encoding = options.get("encoding", "standard")
         self.time_limit = options.get("time_limit")
-        self.solver = options.get("solver", "HIGHS")
+        self.solver = str(options.get("solver", AUTO["l1"][0])).upper()
+        if self.solver not in SOLVERS:
+            raise DataError(f"unknown MIP solver {self.solver!r} for the MIP MPC; choose one of "
+                            f"{', '.join(SOLVERS)}")  # fmt: skip
         self.solver_options = dict(options.get("solver_options", {}))
         self.trust = options.get("trust", TRUST)
         self.T_full = float(np.clip(problem.gait.T_nom, *problem.T_bounds))
         self.R = reset(np.eye(N_STATE)).T  # reset(x) = R x
-        self.build_time = 0.0
+        self.linear, self.lins = linear_predicates(problem.formula.node)
+        self.program: Program | None = None
+        self.builds = 0
+        #: Seconds of the last solve's MILPs: building the program (0 when it was re-used),
+        #: cvxpy's application of the parameters (get_problem_data), the solver.
+        self.timings: dict[str, float] = {}
 
     def solve(
         self,
@@ -93,6 +120,7 @@ class Backend:
         continuing: bool,
     ) -> Result:
         """Solve one MILP per T^0 candidate; keep the best by exact objective."""
+        self.timings = {}
         base = float(np.clip(guess.T[0], *bounds0))
         candidates = sorted({base, *(float(np.clip(base + d, *bounds0)) for d in self.offsets)})
         at = guess.signals()
@@ -134,64 +162,32 @@ class Backend:
         T0: float,
         trust: tuple[float, float] | None,
     ) -> tuple[LocoPlan | None, str]:
-        g, knots, K, S = self.gait, self.knots, self.K, self.S
-        T = np.array([T0] + [self.T_full] * (S - 1))
-        ref = guess.x.reshape(knots.n_knots, N_STATE)
-        span = np.maximum(STATE_BOUNDS, np.abs(ref) + STATE_BOUNDS / 2)  # holds the warm start
-        lo, hi = -span, span.copy()
-        lo[0], hi[0] = x, x
-        if trust is not None:  # the linearisation's trust region around the warm start
-            box = np.full(N_STATE, np.inf)
-            box[[0, 1]], box[[3, 4]] = trust
-            lo, hi = np.maximum(lo, ref - box), np.minimum(hi, ref + box)
-            lo[0], hi[0] = x, x
-        X = cp.Variable((knots.n_knots, N_STATE), bounds=[lo, hi], name="x")
-        U = cp.Variable((S * K, N_INPUT), bounds=[-INPUT_BOUND, INPUT_BOUND], name="u")
-        cons = [X[0] == x]
-        pinned = np.array(knots.pinned)
-        for j in range(S):
-            A, B = discrete_matrices(float(T[j]), g)
-            a, u = knots.index(j, 0), knots.input_index(j, 0)
-            cons.append(X[a + 1 : a + K + 1] == X[a : a + K] @ A.T + U[u : u + K] @ B.T)
-            if j > 0:
-                cons.append(X[a] == self.R @ X[knots.index(j - 1, K)])
-            rows = knots.index(j, pinned)
-            cons.append(X[rows, 8] == knots.swing_height(j, pinned, elapsed, T0, g))
-        if self.problem.collision is not None:
-            cons += self._collision(X, guess)
-        signals = knots.signals(X, U, self.legs, origin)
-        rows, steps = knots.rows, knots.segment  # touchdowns before each row: its segment
-        bounds = {name: (lo[rows, i], hi[rows, i]) for i, name in enumerate(Y_NAMES[:N_STATE])}
-        bounds.update({name: (-INPUT_BOUND, INPUT_BOUND) for name in Y_NAMES[N_STATE:]})
-        for c, name in enumerate(("foot_x", "foot_y")):  # each touchdown within the swing bounds
-            reach = steps * STATE_BOUNDS[6 + c]
-            bounds[name] = (origin[c] - reach, origin[c] + reach)
-        used = {s: signals[s] for s in self.problem.formula.signals if s in signals}
         start = time.perf_counter()
-        enc = compile_mip(
-            self.problem.formula,
-            used,
-            encoding=self.encoding,
-            bounds={s: b for s, b in bounds.items() if s in used},
-            linearize_at={s: at[s] for s in used},
-        )
-        objective = cp.Maximize(enc.rho - self.problem.w * cp.sum(cp.abs(U)))
-        problem = cp.Problem(objective, cons + enc.constraints)
-        out = run(problem, self.solver, self.time_limit, solver_options=self.solver_options)
-        self.build_time = time.perf_counter() - start
-        message = f"{out.message} ({enc.n_binary} binaries)"
+        ref = guess.x.reshape(self.knots.n_knots, N_STATE)
+        program = self.program
+        if program is None or not program.holds(x, ref, origin, at):
+            program = self.program = Program(self, x, ref, origin, at)
+            self.builds += 1
+        built = time.perf_counter()
+        program.set(x, ref, origin, at, elapsed, T0, trust)
+        out = run(program.problem, self.solver, self.time_limit,
+                  solver_options=self.solver_options, start=program.start(guess, at))  # fmt: skip
+        for key, value in (("build", built - start), ("compile", out.compile_time),
+                           ("solve", out.solve_time)):  # fmt: skip
+            self.timings[key] = self.timings.get(key, 0.0) + value
+        message = f"{out.message} ({program.enc.n_binary} binaries)"
+        X, U = program.X, program.U
         if out.status not in ("optimal", "feasible") or X.value is None:
             return None, message
-        xs = np.asarray(X.value).reshape(S, K + 1, N_STATE)
-        us = np.asarray(U.value).reshape(S, K, N_INPUT)
+        S, K = self.S, self.K
         plan = LocoPlan(
-            x=xs,
-            u=us,
-            T=T,
+            x=np.asarray(X.value).reshape(S, K + 1, N_STATE),
+            u=np.asarray(U.value).reshape(S, K, N_INPUT),
+            T=np.array([T0] + [self.T_full] * (S - 1)),
             stance=self.legs,
             status=out.status,
             message=message,
-            rho=float(enc.rho.value),
+            rho=float(program.enc.rho.value),
             origin=origin,
         )
         return plan, message
@@ -203,23 +199,195 @@ class Backend:
             return True
         return bool(np.all(collision_values(collision, plan) >= self.problem.eps - 1e-6))
 
-    def _collision(self, X: cp.Variable, guess: LocoPlan) -> list[cp.Constraint]:
-        """g(x) >= eps linearised at the warm start's knot states (right stance mirrored)."""
-        import casadi as ca
+class Lin(NamedTuple):
+    """A nonlinear predicate's margin ``expr`` (of ``signals``), replaced by the signal
+    ``name``: its tangent at the warm start, ``c + sum_i a_i s_i`` (Parameters a, c)."""
 
-        xs = ca.SX.sym("x", N_STATE)
-        gx = ca.vec(self.problem.collision(xs))
-        f = ca.Function("g", [xs], [gx, ca.jacobian(gx, xs)])
-        out = []
-        flip = mirror(np.eye(N_STATE))
-        for j, k, mirrored in self.knots.collision_knots(self.legs):
-            xb = guess.x[j, k]
-            M = flip if mirrored else np.eye(N_STATE)
-            val, jac = (np.asarray(v, dtype=float) for v in f(M @ xb))
-            jac = jac @ M
-            step = X[self.knots.index(j, k)] - xb
-            out.append(val.reshape(-1) + jac @ step >= self.problem.eps)
+    name: str
+    expr: Expr
+    signals: tuple[str, ...]
+
+
+def linear_predicates(node: Node) -> tuple[Node, list[Lin]]:
+    """``node`` with every predicate that is not affine in the signals replaced by ``lin >= 0``
+    (``lin > 0``, ``lin == 0``, ``lin != 0`` for the other operators) over a new signal whose
+    value is the predicate's margin (:attr:`stlc.core.Pred.margin`); a margin met twice gets
+    one signal. The robustness is unchanged when the new signals equal the margins."""
+    lins: dict[Expr, Lin] = {}
+    ops = {">=": ">=", "<=": ">=", ">": ">", "<": ">", "==": "==", "!=": "!="}
+
+    def walk(n: Node) -> Node:
+        if isinstance(n, Pred):
+            margin = n.margin
+            if affine_form(margin) is not None:
+                return n
+            lin = lins.get(margin)
+            if lin is None:
+                lin = lins[margin] = Lin(f"_lin{len(lins)}", margin,
+                                         tuple(sorted(signals_of(margin))))  # fmt: skip
+            return Pred(Signal(lin.name), ops[n.op], Num(0.0), span=n.span)
+        changes = {}
+        for f in dataclasses.fields(n):
+            v = getattr(n, f.name)
+            if isinstance(v, Node):
+                changes[f.name] = walk(v)
+            elif isinstance(v, tuple) and v and all(isinstance(c, Node) for c in v):
+                changes[f.name] = tuple(walk(c) for c in v)
+        return dataclasses.replace(n, **changes) if changes else n
+
+    return walk(node), list(lins.values())
+
+
+class Program:
+    """The MILP of a :class:`Backend` built once and re-solved with new parameter values.
+
+    Parameters: the measured state (knot 0), the trust region's box around the warm start,
+    segment 0's dynamics A(T^0), B(T^0) and pinned swing heights (they depend on T^0 and the
+    time elapsed), the stance foot's world position, the linearised collision constraint and
+    the tangents of the nonlinear predicates (:func:`linear_predicates`). Big-M and the
+    variables' bounds come from a state box ``span`` fixed at the build (the warm start with
+    half of STATE_BOUNDS around it, at least STATE_BOUNDS), the tangents' ranges over it
+    (widened by ``LIN_PAD`` of their width) and the foot position: :meth:`holds` says whether
+    new data stays within them (else the backend builds a new program)."""
+
+    def __init__(self, backend: Backend, x: np.ndarray, ref: np.ndarray, origin: np.ndarray,
+                 at: dict) -> None:  # fmt: skip
+        b = self.backend = backend
+        g, knots, K, S = b.gait, b.knots, b.K, b.S
+        self.span = np.maximum(_need(x, ref), STATE_BOUNDS)
+        box = np.broadcast_to(self.span, (knots.n_knots, N_STATE))
+        X = self.X = cp.Variable((knots.n_knots, N_STATE), bounds=[-box, box], name="x")
+        U = self.U = cp.Variable((S * K, N_INPUT), bounds=[-INPUT_BOUND, INPUT_BOUND],
+                                 name="u")  # fmt: skip
+        n = knots.n_knots
+        self.x0 = cp.Parameter(N_STATE, name="x0")
+        self.lo, self.hi = cp.Parameter((n, N_STATE), name="lo"), cp.Parameter((n, N_STATE))
+        self.A0 = cp.Parameter((N_STATE, N_STATE), name="A0")
+        self.B0 = cp.Parameter((N_STATE, N_INPUT), name="B0")
+        pinned = np.array(knots.pinned)
+        self.h0 = cp.Parameter(pinned.size, name="h0")
+        self.origin = origin[:2].copy()
+        cons = [X[0] == self.x0, X - self.lo >= 0, self.hi - X >= 0]
+        for j in range(S):
+            A, B = (self.A0, self.B0) if j == 0 else discrete_matrices(b.T_full, g)
+            a, u = knots.index(j, 0), knots.input_index(j, 0)
+            cons.append(X[a + 1 : a + K + 1] == X[a : a + K] @ A.T + U[u : u + K] @ B.T)
+            if j > 0:
+                cons.append(X[a] == b.R @ X[knots.index(j - 1, K)])
+            h = self.h0 if j == 0 else knots.swing_height(j, pinned, 0.0, b.T_full, g)
+            cons.append(X[knots.index(j, pinned), 8] == h)
+        self.collision = None
+        if b.problem.collision is not None:
+            self.collision = CollisionLinearisation(b.problem.collision, knots, b.legs)
+            rows = np.array([knots.index(j, k) for j, k, _ in self.collision.at])
+            m = rows.size * self.collision.n_g
+            self.J, self.c = cp.Parameter((m, N_STATE), name="J"), cp.Parameter(m)
+            picked = X[np.repeat(rows, self.collision.n_g)]
+            cons.append(cp.sum(cp.multiply(self.J, picked), axis=1) >= self.c)
+        signals = knots.signals(X, U, b.legs, self.origin)
+        bounds = self._signal_bounds(signals)
+        self.tangents = []
+        for lin in b.lins:
+            a = cp.Parameter((len(lin.signals), knots.S * K + 1), name=f"a{lin.name}")
+            c = cp.Parameter(knots.S * K + 1, name=f"c{lin.name}")
+            terms = [cp.multiply(a[i], signals[s]) for i, s in enumerate(lin.signals)]
+            signals[lin.name] = c + sum(terms[1:], start=terms[0])
+            self.tangents.append((a, c))
+        self.lin_bounds = []
+        for lin, (lo, hi) in zip(b.lins, self._lin_ranges(at, bounds), strict=True):
+            pad = LIN_PAD * (hi - lo) + 1e-3
+            self.lin_bounds.append((lo - pad, hi + pad))
+            bounds[lin.name] = self.lin_bounds[-1]
+        used = formula_signals(b.linear)
+        self.used = {s: signals[s] for s in used}
+        self.bounds = bounds
+        self.enc = compile_mip(b.linear, self.used, encoding=b.encoding,
+                               bounds={s: bounds[s] for s in used})  # fmt: skip
+        objective = cp.Maximize(self.enc.rho - b.problem.w * cp.sum(cp.abs(U)))
+        self.problem = cp.Problem(objective, cons + self.enc.constraints)
+
+    def _signal_bounds(self, signals: dict) -> dict[str, tuple[Any, Any]]:
+        """Bounds of the transcription's signals over the state box (rows of the grid)."""
+        knots = self.backend.knots
+        rows, steps = knots.rows, knots.segment
+        box = self.span[None, :].repeat(rows.size, axis=0)
+        out: dict[str, tuple[Any, Any]] = {
+            name: (-box[:, i], box[:, i]) for i, name in enumerate(Y_NAMES[:N_STATE])
+        }
+        out.update({name: (-INPUT_BOUND, INPUT_BOUND) for name in Y_NAMES[N_STATE:]})
+        side = np.asarray(signals["side"], dtype=float)
+        out["side"] = (side, side)
+        for c, name in enumerate(("foot_x", "foot_y")):  # each touchdown within the swing box
+            reach = steps * self.span[6 + c]
+            out[name] = (self.origin[c] - reach, self.origin[c] + reach)
         return out
+
+    def _tangent(self, lin: Lin, at: dict) -> tuple[np.ndarray, np.ndarray]:
+        T = self.backend.knots.S * self.backend.K + 1
+        point = {s: np.broadcast_to(np.asarray(at[s], dtype=float), (T,)) for s in lin.signals}
+        a, c = linearize(lin.expr, point, lin.signals)
+        return np.asarray(a, dtype=float).reshape(len(lin.signals), T), np.asarray(c, float)
+
+    def _lin_ranges(self, at: dict, bounds: dict) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The range of each tangent at ``at`` over the signals' bounds (interval sums)."""
+        out = []
+        for lin in self.backend.lins:
+            a, c = self._tangent(lin, at)
+            lo_s = np.array([np.broadcast_to(bounds[s][0], c.shape) for s in lin.signals])
+            hi_s = np.array([np.broadcast_to(bounds[s][1], c.shape) for s in lin.signals])
+            out.append((c + np.where(a > 0, a * lo_s, a * hi_s).sum(axis=0),
+                        c + np.where(a > 0, a * hi_s, a * lo_s).sum(axis=0)))  # fmt: skip
+        return out
+
+    def holds(self, x: np.ndarray, ref: np.ndarray, origin: np.ndarray, at: dict) -> bool:
+        """Whether the program's box, foot position and tangent ranges hold this data."""
+        if np.any(_need(x, ref) > self.span) or not np.array_equal(origin[:2], self.origin):
+            return False
+        ranges = self._lin_ranges(at, self.bounds)
+        pairs = zip(ranges, self.lin_bounds, strict=True)
+        return all(np.all(lo >= blo) and np.all(hi <= bhi) for (lo, hi), (blo, bhi) in pairs)
+
+    def set(self, x: np.ndarray, ref: np.ndarray, origin: np.ndarray, at: dict,
+            elapsed: float, T0: float, trust: tuple[float, float] | None) -> None:  # fmt: skip
+        """The parameter values of one MILP."""
+        b = self.backend
+        self.x0.value = x
+        box = np.broadcast_to(self.span, ref.shape)
+        lo, hi = -box, box
+        if trust is not None:  # the linearisation's trust region around the warm start
+            tr = np.full(N_STATE, np.inf)
+            tr[[0, 1]], tr[[3, 4]] = trust
+            lo, hi = np.maximum(lo, ref - tr), np.minimum(hi, ref + tr)
+        lo, hi = lo.copy(), hi.copy()
+        lo[0], hi[0] = np.minimum(lo[0], x), np.maximum(hi[0], x)  # knot 0 is x
+        self.lo.value, self.hi.value = lo, hi
+        A, B = discrete_matrices(T0, b.gait)
+        self.A0.value, self.B0.value = A, B
+        self.h0.value = np.asarray(
+            b.knots.swing_height(0, np.array(b.knots.pinned), elapsed, T0, b.gait), dtype=float)
+        if self.collision is not None:
+            values, jac, xbar = self.collision(ref.reshape(b.S, b.K + 1, N_STATE))
+            self.J.value = jac.reshape(-1, N_STATE)
+            rhs = b.problem.eps - values + np.einsum("nij,nj->ni", jac, xbar)
+            self.c.value = rhs.reshape(-1)
+        for lin, (a, c) in zip(b.lins, self.tangents, strict=True):
+            a.value, c.value = self._tangent(lin, at)
+
+    def start(self, guess: LocoPlan, at: dict) -> dict:
+        """The warm start as a MIP start: its knots, inputs and the encoding's values there."""
+        values = dict(at)
+        for lin, (a, c) in zip(self.backend.lins, self.tangents, strict=True):
+            y = np.array([np.broadcast_to(at[s], c.shape) for s in lin.signals])
+            values[lin.name] = c.value + (a.value * y).sum(axis=0)  # the margin at the point
+        start = self.enc.start({s: values[s] for s in self.used})
+        return {self.X: guess.x.reshape(self.X.shape), self.U: guess.u.reshape(self.U.shape),
+                **start.values}  # fmt: skip
+
+
+def _need(x: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """The state box (per state) a program needs: the warm start with half of STATE_BOUNDS
+    around it, and the measured state."""
+    return np.maximum(np.abs(ref).max(axis=0) + STATE_BOUNDS / 2, np.abs(x))
 
 
 def collision_values(collision: Callable[[Any], Any], plan: LocoPlan) -> np.ndarray:

@@ -43,10 +43,13 @@ PLAN_OPTIONS = ("encoding", "big_m", "linearize_at", "verbose", "solver_options"
 STRATEGIES = ("auto", "satisfy", "direct")
 
 #: Problem class (the cost: "none", "l1", "quadratic") -> (solver, strategy) of ``"auto"``,
-#: from the measurements of docs/mip.md (bench/mip.py, bench/stlpy_compare.py).
+#: from the measurements of docs/mip.md (bench/mip.py, bench/stlpy_compare.py): SCIP (without
+#: separation rounds, mip_solvers.SCIP_PARAMS) took 1.7-8x less CPU than HiGHS on every
+#: benchmark MILP with and without the L1 cost, satisfy-first a little less than direct with
+#: it. A MIQP only SCIP solves; its strategy is unmeasured and stays direct.
 AUTO: dict[str, tuple[str, str]] = {
-    "none": ("HIGHS", "satisfy"),
-    "l1": ("SCIP", "direct"),
+    "none": ("SCIP", "satisfy"),
+    "l1": ("SCIP", "satisfy"),
     "quadratic": ("SCIP", "direct"),
 }
 

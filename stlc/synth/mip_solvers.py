@@ -17,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import os
 import sys
+import tempfile
 import time
 import warnings
 from collections.abc import Mapping
@@ -143,16 +144,12 @@ def _start_columns(data: dict[str, Any], start: Mapping[cp.Variable, Any]) -> tu
     return np.concatenate(cols).astype(np.int32), np.concatenate(vals)
 
 
-def _highs_solve(
-    form: _Standard, opts: dict[str, Any], start: tuple, verbose: bool
-) -> dict[str, Any]:
+def _highs_model(form: _Standard, verbose: bool) -> Any:
+    """A HiGHS instance holding the linear part of ``form`` (rows, bounds, integrality)."""
     import highspy as hp
 
     h = hp.Highs()
     h.setOptionValue("output_flag", bool(verbose))
-    for name, value in opts.items():
-        if h.setOptionValue(name, value) != hp.HighsStatus.kOk:
-            raise ValueError(f"HiGHS rejected option {name} = {value!r}")
     inf = h.getInfinity()
     n = form.c.size
     rows = form.n_eq + form.n_leq
@@ -171,6 +168,18 @@ def _highs_solve(
         integrality[form.integer] = hp.HighsVarType.kInteger
         lp.integrality_ = list(integrality)
     h.passModel(lp)
+    return h
+
+
+def _highs_solve(
+    form: _Standard, opts: dict[str, Any], start: tuple, verbose: bool
+) -> dict[str, Any]:
+    import highspy as hp
+
+    h = _highs_model(form, verbose)
+    for name, value in opts.items():
+        if h.setOptionValue(name, value) != hp.HighsStatus.kOk:
+            raise ValueError(f"HiGHS rejected option {name} = {value!r}")
     cols, vals = start
     if cols.size:
         h.setSolution(int(cols.size), cols, vals)
@@ -195,19 +204,17 @@ def _finite(v: float) -> float | None:
     return None if np.isinf(v) else float(v)
 
 
-def _scip_solve(
-    form: _Standard, opts: dict[str, Any], start: tuple, verbose: bool
-) -> dict[str, Any]:
-    from pyscipopt import Model, quicksum
-
-    model = Model()
-    model.hideOutput(not verbose)
-    model.setParams(opts)
-    n = form.c.size
-    kinds = np.full(n, "C")
+def _scip_columns(model: Any, form: _Standard) -> list:
+    kinds = np.full(form.c.size, "C")
     kinds[form.integer] = "I"
-    xs = [model.addVar(lb=_finite(form.lb[j]), ub=_finite(form.ub[j]), obj=float(form.c[j]),
-                       vtype=kinds[j]) for j in range(n)]  # fmt: skip
+    return [model.addVar(lb=_finite(form.lb[j]), ub=_finite(form.ub[j]), obj=float(form.c[j]),
+                         vtype=kinds[j]) for j in range(form.c.size)]  # fmt: skip
+
+
+def _scip_rows(model: Any, form: _Standard, xs: list) -> None:
+    """The rows and second-order cones of ``form`` as SCIP constraints (one at a time)."""
+    from pyscipopt import quicksum
+
     A, b = form.A, form.b
 
     def row(i: int) -> Any:
@@ -227,6 +234,30 @@ def _scip_solve(
         model.addCons(z[0] >= 0)
         model.addCons(quicksum(e * e for e in z[1:]) <= z[0] * z[0])
         first += size
+
+
+def _scip_solve(
+    form: _Standard, opts: dict[str, Any], start: tuple, verbose: bool
+) -> dict[str, Any]:
+    from pyscipopt import Model
+
+    model = Model()
+    model.hideOutput(not verbose)
+    model.setParams(opts)
+    n = form.c.size
+    if not form.soc:  # a MILP: HiGHS writes it as MPS (vectorised), SCIP reads it
+        with tempfile.TemporaryDirectory() as tmp:
+            path = os.path.join(tmp, "model.mps")
+            _highs_model(form, verbose).writeModel(path)
+            model.readProblem(path)
+        named = {v.name: v for v in model.getVars()}  # SCIP orders them by type
+        if len(named) != n:
+            raise RuntimeError(f"SCIP read {len(named)} of the model's {n} columns")
+        xs = [named[f"c{j}"] for j in range(n)]
+    else:
+        xs = _scip_columns(model, form)
+        _scip_rows(model, form, xs)
+
     cols, vals = start
     if cols.size:
         sol = model.createPartialSol() if cols.size < n else model.createSol()
