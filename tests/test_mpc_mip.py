@@ -1,0 +1,88 @@
+"""The MIP STL-MPC's parametrised program (stlc.loco.mpc_mip.Program): nonlinear predicates as
+tangent signals keep the robustness, a re-solve of the re-used program equals a fresh build's
+solve, and data leaving the program's big-M box build a new one."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from stlc.core import NUMPY_FUNCTIONS, Apply, Num, Pred, Signal, eval_expr
+from stlc.formula import Formula
+from stlc.loco.mpc import StlMpc
+from stlc.loco.mpc_mip import linear_predicates
+from stlc.loco.rom import NominalGait, Stance, swing_profile
+from tests.strategies import SIGNALS
+from tests.test_loco_mpc import _assert_rom_plan
+
+
+def test_tangent_signals_keep_the_robustness():
+    """Replacing each nonlinear predicate by 'lin >= 0' (or > 0, == 0, != 0) and setting lin
+    to the predicate's margin gives the monitor's robustness of the original formula."""
+    mpc = StlMpc(backend="mip")
+    phi = mpc.formula
+    node, lins = linear_predicates(phi.node)
+    assert {len(lin.signals) for lin in lins} >= {2}  # sigma, zeta: products of two signals
+    assert len({lin.name for lin in lins}) == len(lins)
+    plan = mpc.solve(NominalGait.of(mpc.gait).keyframe(Stance.LEFT), Stance.LEFT, 0.1)
+    signals = plan.signals()
+    for lin in lins:
+        signals[lin.name] = eval_expr(lin.expr, signals, NUMPY_FUNCTIONS)
+    linear = Formula(node, (*phi.signals, *(lin.name for lin in lins)))
+    assert linear.robustness(signals) == pytest.approx(phi.robustness(plan.signals()), abs=1e-12)
+
+
+def test_operators_of_replaced_predicates():
+    xy = Apply("*", (Signal("x"), Signal("y")))
+    for op, want in ((">=", ">="), ("<=", ">="), (">", ">"), ("<", ">"), ("==", "=="),
+                     ("!=", "!=")):  # fmt: skip
+        node, lins = linear_predicates(Pred(xy, op, Num(1.0)))
+        assert node.op == want and node.lhs == Signal(lins[0].name)
+        assert lins[0].signals == tuple(sorted(SIGNALS))
+
+
+def test_resolve_equals_a_fresh_build():
+    """Three consecutive solves of one episode with the re-used program, then each state again
+    from a fresh MPC given the same warm start (its program built for that data): the plans
+    agree (same objective to the solver's gap; same knots where the optimum is unique)."""
+    nom = NominalGait.of(StlMpc(backend="mip").gait)
+    reused = StlMpc(backend="mip")
+    x = nom.keyframe(Stance.LEFT)
+    plans, elapsed = [], 0.1
+    for _ in range(3):
+        plan = reused.solve(x, Stance.LEFT, elapsed)
+        plans.append((plan, x, elapsed))
+        x, elapsed = plan.x[0, 1], elapsed + float(plan.dt[0])
+    backend = reused._backends[(reused.specs[0], Stance.LEFT)]
+    assert backend.builds == 1  # one program for the three solves
+    w = reused.w
+    for i in (1, 2):
+        plan, x0, el = plans[i]
+        fresh = StlMpc(backend="mip")
+        fresh._prev = plans[i - 1][0]  # the same warm start (the shifted previous plan)
+        again = fresh.solve(x0, Stance.LEFT, el)
+        assert fresh._backends[(fresh.specs[0], Stance.LEFT)].builds == 1
+        for p in (plan, again):  # the ROM (eq. 5-9) and the swing heights pinned by hand
+            _assert_rom_plan(p, reused, x0, el)
+            T0, K = float(p.T[0]), p.knots
+            phase = (el + np.arange(1, K + 1) * T0 / K) / (el + T0)
+            want = reused.gait.swing_height * swing_profile(phase)
+            np.testing.assert_allclose(p.x[0, 1:, 8], want, atol=1e-7)
+        score = [p.rho_check - w * np.abs(p.u).sum() for p in (plan, again)]
+        assert score[0] == pytest.approx(score[1], abs=1e-4)
+        assert again.rho_check == pytest.approx(plan.rho_check, abs=1e-6)
+
+
+def test_data_outside_the_box_build_a_new_program():
+    mpc = StlMpc(backend="mip")
+    nom = NominalGait.of(mpc.gait)
+    mpc.solve(nom.keyframe(Stance.LEFT), Stance.LEFT, 0.1)
+    backend = mpc._backends[(mpc.specs[0], Stance.LEFT)]
+    program = backend.program
+    assert backend.builds == 1
+    far = nom.keyframe(Stance.LEFT).copy()
+    far[3] += 2.0 * program.span[3]  # a CoM velocity beyond the program's box
+    mpc.reset()
+    mpc.solve(far, Stance.LEFT, 0.1)
+    assert backend.builds == 2 and backend.program is not program
+    assert np.all(backend.program.span >= np.abs(far))
