@@ -236,10 +236,12 @@ def _interrupt(argv: list, cpu: float) -> tuple[int, float, str]:
     return proc.returncode, time.perf_counter() - start, err
 
 
-def test_ctrl_c_during_a_highs_solve_exits_at_once():
-    # reach_avoid at horizon 50: tens of seconds in HiGHS after imports (~2 s) and a build of
-    # 0.1 s, so at 6 s of CPU the solver is running
-    code, waited, err = _interrupt(["plan", BENCH / "reach_avoid.toml", "--horizon", 50], 6)
+@pytest.mark.parametrize("solver", ["HIGHS", "SCIP"])
+def test_ctrl_c_during_a_mip_solve_exits_at_once(solver):
+    # reach_avoid at horizon 50: 12 s (SCIP) to tens of seconds (HiGHS) in the solver after
+    # imports (~2 s) and a build of 0.1 s, so at 6 s of CPU the solver is running
+    argv = ["plan", BENCH / "reach_avoid.toml", "--horizon", 50, "--solver", solver]
+    code, waited, err = _interrupt(argv, 6)
     assert code == 130 and waited < 2, err
     line = err.strip()
     assert "\n" not in line and line.startswith("stlc: interrupted during planning (mip) after")

@@ -128,17 +128,16 @@ def test_failures_are_statuses():
     short = plan(Formula(Eventually(0, 2, Pred(P, ">=", Num(4.0))), ("p", "v")), DOUBLE,
                  [0.0, 0.0], 2, backend="smooth", cost=cost, rho_min=0.0)  # fmt: skip
     assert short.status == "infeasible" and "Infeasible_Problem_Detected" in short.message
-    nan_system = LinearSystem(np.array([[1.0, np.nan], [0.0, 1.0]]), B, np.eye(2),
-                              np.zeros((2, 1)), outputs=["p", "v"])  # fmt: skip
-    bad = plan(REACH, nan_system, [0.0, 0.0], 20, backend="smooth", cost=cost)
-    assert bad.status == "error" and "Invalid_Number_Detected" in bad.message
+    with pytest.raises(DataError, match="LinearSystem: A must be finite"):  # before any solve
+        LinearSystem(np.array([[1.0, np.nan], [0.0, 1.0]]), B, np.eye(2), np.zeros((2, 1)),
+                     outputs=["p", "v"])  # fmt: skip
     nan_guess = plan(REACH, DOUBLE, [0.0, 0.0], 20, backend="smooth", cost=cost,
                      guess={"u": np.full(21, np.nan)})  # fmt: skip
     assert nan_guess.status == "error" and "Invalid_Number_Detected" in nan_guess.message
     timed = plan(REACH, DOUBLE, [0.0, 0.0], 20, backend="smooth", cost=cost, rho_min=0.3,
                  rho_weight=0.0, time_limit=1e-9)  # fmt: skip
     assert timed.status in ("time_limit", "feasible") and "WallTime" in timed.message
-    for failed in (limit, short, bad, nan_guess):
+    for failed in (limit, short, nan_guess):
         assert np.isnan(failed.rho_check)
 
 

@@ -129,8 +129,8 @@ def _options(opts: dict[str, Any]) -> dict[str, Any]:
     out = {"encoding": ENCODINGS[0], "big_m": None, "linearize_at": None, "verbose": False,
            "solver_options": {}, "strategy": "auto", "warm_start": None, **opts}  # fmt: skip
     if out["encoding"] not in ENCODINGS:
-        raise DataError(f"option encoding must be one of {', '.join(ENCODINGS)}, "
-                        f"got {out['encoding']!r}")  # fmt: skip
+        raise DataError(f"unknown encoding {out['encoding']!r}; choose one of "
+                        f"{', '.join(ENCODINGS)}")  # fmt: skip
     big_m = out["big_m"]
     if big_m is not None and (isinstance(big_m, bool) or not isinstance(big_m, int | float)
                               or not (math.isfinite(big_m) and big_m >= 0)):  # fmt: skip

@@ -44,7 +44,11 @@ DEFAULT_FEAS_TOL = 1e-9
 #: SCIP's parameters for these MILPs, measured (docs/mip.md): no cutting planes. The LP bound
 #: of a robustness MILP is at or near the optimum at the root, so the search is for solutions
 #: and SCIP's separation rounds only cost time (e.g. stlpy's NarrowPassage: 2.1 s -> 0.4 s).
-SCIP_PARAMS: dict[str, Any] = {"separating/maxrounds": 0, "separating/maxroundsroot": 0}
+#: ``misc/catchctrlc`` off: SCIP's own SIGINT handler would replace Python's during a solve,
+#: so Ctrl-C would stop the solve as "userinterrupt" instead of ending stlc at once
+#: (stlc.commands.solving).
+SCIP_PARAMS: dict[str, Any] = {"separating/maxrounds": 0, "separating/maxroundsroot": 0,
+                               "misc/catchctrlc": False}  # fmt: skip
 
 
 @dataclass
@@ -267,7 +271,7 @@ def _scip_solve(
             model.addSol(sol)
         else:
             model.addSol(sol, free=True)
-    model.optimize()
+    model.optimizeNogil()  # other threads run meanwhile (Ctrl-C: stlc.commands.solving)
     status = model.getStatus()
     has_solution = model.getNSols() > 0
     x = None
