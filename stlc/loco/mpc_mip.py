@@ -14,9 +14,13 @@ imposed on the variables so that M is valid), but the predicates that are not li
 signals -- sigma, zeta (products of CoM position and velocity), the reach (a square) and the
 inner-side branch (side * p_com_y, linear because side is data) -- are linearised at the warm
 start's signals, as is the collision function (its Jacobian) when given. The input cost
-is w * sum |u| (an L1 norm keeps the program a MILP; the paper's squared norm would make it a
-MIQP). ``rho`` of the plan is the MILP's (linearised) robustness; ``rho_check`` the exact
-monitor's.
+is w * (sum |u| + sum |u_{k+1} - u_k| of the swing foot's horizontal velocity within each
+step): an L1 norm keeps the program a MILP (the paper's squared norm would make it a MIQP),
+but sum |u| alone is the same for every monotone swing path and the LP's vertex put the whole
+swing into the last knot (6 m/s; the foot then sprinted at touchdown in MuJoCo and the robot
+fell within 0.22 s); the difference term picks the uniform speed the smooth backend's squared
+norm gives. ``rho`` of the plan is the MILP's (linearised) robustness; ``rho_check`` the
+exact monitor's.
 
 **Re-solves.** The MILP is built once per backend (spec and stance legs) as a cvxpy problem
 with Parameters (:class:`Program`): the measured state, the trust region, segment 0's dynamics
@@ -149,8 +153,17 @@ class Backend:
         return Result(dataclasses.replace(best[1], message=message), message)
 
     def _score(self, plan: LocoPlan) -> float:
-        """The exact objective: rho_check - w sum |u|."""
-        return self.problem.check(plan) - self.problem.w * float(np.abs(plan.u).sum())
+        """The exact objective: rho_check - the input cost."""
+        u = plan.u.reshape(-1, N_INPUT)
+        return self.problem.check(plan) - self._cost(u, lambda e: float(np.abs(e).sum()))
+
+    def _cost(self, U: Any, abs_sum: Callable[[Any], Any]) -> Any:
+        """The input cost (module docstring) of the (S K, 3) inputs, numpy or cvxpy, with
+        ``abs_sum`` the sum of absolute values of that kind."""
+        K, S = self.K, self.S
+        step = np.eye(K - 1, K, 1) - np.eye(K - 1, K)  # u_{k+1} - u_k within a step
+        diff = np.kron(np.eye(S), step)
+        return self.problem.w * (abs_sum(U) + abs_sum(diff @ U[:, :2]))
 
     def _milp(
         self,
@@ -303,7 +316,7 @@ class Program:
         self.bounds = bounds
         self.enc = compile_mip(b.linear, self.used, encoding=b.encoding,
                                bounds={s: bounds[s] for s in used})  # fmt: skip
-        objective = cp.Maximize(self.enc.rho - b.problem.w * cp.sum(cp.abs(U)))
+        objective = cp.Maximize(self.enc.rho - b._cost(U, lambda e: cp.sum(cp.abs(e))))
         self.problem = cp.Problem(objective, cons + self.enc.constraints)
 
     def _signal_bounds(self, signals: dict) -> dict[str, tuple[Any, Any]]:
