@@ -86,3 +86,19 @@ def test_data_outside_the_box_build_a_new_program():
     mpc.solve(far, Stance.LEFT, 0.1)
     assert backend.builds == 2 and backend.program is not program
     assert np.all(backend.program.span >= np.abs(far))
+
+
+def test_a_moved_stance_foot_rebuilds_only_specs_over_the_feet():
+    """The default specs do not read foot_x, foot_y: a new origin re-uses the program; the
+    stones' specs do, so there it builds a new one (the feet's bounds hold the origin)."""
+    from stlc.loco.stones import Stones
+
+    nom = NominalGait.of(StlMpc(backend="mip").gait)
+    x = nom.state(Stance.LEFT, 0.1)
+    for stones, want in ((None, 1), (Stones.scenario(seed=2, n=6, start=(0.0, 0.15)), 2)):
+        mpc = StlMpc(backend="mip", stones=stones)
+        mpc.solve(x, Stance.LEFT, 0.1, np.array([0.0, 0.15, 0.0]))
+        mpc.reset()
+        mpc.solve(x, Stance.LEFT, 0.1, np.array([0.05, 0.15, 0.0]))
+        backend = mpc._backends[(mpc.specs[0], Stance.LEFT)]
+        assert backend.builds == want

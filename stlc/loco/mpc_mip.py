@@ -256,12 +256,13 @@ class Program:
 
     Parameters: the measured state (knot 0), the trust region's box around the warm start,
     segment 0's dynamics A(T^0), B(T^0) and pinned swing heights (they depend on T^0 and the
-    time elapsed), the stance foot's world position, the linearised collision constraint and
-    the tangents of the nonlinear predicates (:func:`linear_predicates`). Big-M and the
-    variables' bounds come from a state box ``span`` fixed at the build (the warm start with
-    half of STATE_BOUNDS around it, at least STATE_BOUNDS), the tangents' ranges over it
-    (widened by ``LIN_PAD`` of their width) and the foot position: :meth:`holds` says whether
-    new data stays within them (else the backend builds a new program)."""
+    time elapsed), the linearised collision constraint and the tangents of the nonlinear
+    predicates (:func:`linear_predicates`). Big-M and the variables' bounds come from a state
+    box ``span`` fixed at the build (the warm start with half of STATE_BOUNDS around it, at
+    least STATE_BOUNDS) and the tangents' ranges over it (widened by ``LIN_PAD`` of their
+    width); the stance foot's world position is build data too (it matters only to specs over
+    ``foot_x``, ``foot_y``: the stones). :meth:`holds` says whether new data stays within them
+    (else the backend builds a new program)."""
 
     def __init__(self, backend: Backend, x: np.ndarray, ref: np.ndarray, origin: np.ndarray,
                  at: dict) -> None:  # fmt: skip
@@ -312,6 +313,7 @@ class Program:
             self.lin_bounds.append((lo - pad, hi + pad))
             bounds[lin.name] = self.lin_bounds[-1]
         used = formula_signals(b.linear)
+        self.reads_feet = bool(used & {"foot_x", "foot_y"})  # their bounds hold the origin
         self.used = {s: signals[s] for s in used}
         self.bounds = bounds
         self.enc = compile_mip(b.linear, self.used, encoding=b.encoding,
@@ -354,7 +356,8 @@ class Program:
 
     def holds(self, x: np.ndarray, ref: np.ndarray, origin: np.ndarray, at: dict) -> bool:
         """Whether the program's box, foot position and tangent ranges hold this data."""
-        if np.any(_need(x, ref) > self.span) or not np.array_equal(origin[:2], self.origin):
+        moved = not np.array_equal(origin[:2], self.origin)
+        if np.any(_need(x, ref) > self.span) or (moved and self.reads_feet):
             return False
         ranges = self._lin_ranges(at, self.bounds)
         pairs = zip(ranges, self.lin_bounds, strict=True)
