@@ -267,6 +267,7 @@ class Program:
     def __init__(self, backend: Backend, x: np.ndarray, ref: np.ndarray, origin: np.ndarray,
                  at: dict) -> None:  # fmt: skip
         b = self.backend = backend
+        self._memo: tuple[dict | None, dict] = (None, {})
         g, knots, K, S = b.gait, b.knots, b.K, b.S
         self.span = np.maximum(_need(x, ref), STATE_BOUNDS)
         box = np.broadcast_to(self.span, (knots.n_knots, N_STATE))
@@ -338,10 +339,19 @@ class Program:
         return out
 
     def _tangent(self, lin: Lin, at: dict) -> tuple[np.ndarray, np.ndarray]:
-        T = self.backend.knots.S * self.backend.K + 1
-        point = {s: np.broadcast_to(np.asarray(at[s], dtype=float), (T,)) for s in lin.signals}
-        a, c = linearize(lin.expr, point, lin.signals)
-        return np.asarray(a, dtype=float).reshape(len(lin.signals), T), np.asarray(c, float)
+        """(a, c) of ``lin``'s tangent at the signals ``at`` (computed once per ``at``: the
+        check, the parameters and the start of one MILP share it)."""
+        if self._memo[0] is not at:
+            self._memo = (at, {})
+        cache = self._memo[1]
+        if lin.name not in cache:
+            T = self.backend.knots.S * self.backend.K + 1
+            point = {s: np.broadcast_to(np.asarray(at[s], dtype=float), (T,))
+                     for s in lin.signals}  # fmt: skip
+            a, c = linearize(lin.expr, point, lin.signals)
+            cache[lin.name] = (np.asarray(a, dtype=float).reshape(len(lin.signals), T),
+                               np.asarray(c, dtype=float))  # fmt: skip
+        return cache[lin.name]
 
     def _lin_ranges(self, at: dict, bounds: dict) -> list[tuple[np.ndarray, np.ndarray]]:
         """The range of each tangent at ``at`` over the signals' bounds (interval sums)."""
