@@ -238,9 +238,10 @@ def _interrupt(argv: list, cpu: float) -> tuple[int, float, str]:
 
 @pytest.mark.parametrize("solver", ["HIGHS", "SCIP"])
 def test_ctrl_c_during_a_mip_solve_exits_at_once(solver):
-    # reach_avoid at horizon 50: 12 s (SCIP) to tens of seconds (HiGHS) in the solver after
-    # imports (~2 s) and a build of 0.1 s, so at 6 s of CPU the solver is running
-    argv = ["plan", BENCH / "reach_avoid.toml", "--horizon", 50, "--solver", solver]
+    # reach_avoid at horizon 80: minutes in either solver after the imports (~2 s) and a build
+    # of 0.2 s, so at 6 s of CPU the solver is running (at horizon 50 the satisfy-first SCIP
+    # solve sometimes ended first)
+    argv = ["plan", BENCH / "reach_avoid.toml", "--horizon", 80, "--solver", solver]
     code, waited, err = _interrupt(argv, 6)
     assert code == 130 and waited < 2, err
     line = err.strip()
