@@ -21,6 +21,7 @@ import stlc
 from stlc.cli import main
 from stlc.errors import DataError, SpecError
 from stlc.scenario import load_scenario
+from tests.subprocesses import default_sigint
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "reach_avoid.stl"
@@ -226,7 +227,8 @@ def _interrupt(argv: list, cpu: float) -> tuple[int, float, str]:
     """Ctrl-C once the command has used ``cpu`` seconds of CPU (a clock that does not run
     while a loaded machine keeps it waiting); the exit status, how long it took and stderr."""
     proc = subprocess.Popen([sys.executable, "-m", "stlc", *map(str, argv)], cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=default_sigint)  # fmt: skip
     deadline = time.monotonic() + 300
     while _cpu_seconds(proc.pid) < cpu and time.monotonic() < deadline:
         time.sleep(0.1)

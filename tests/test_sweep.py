@@ -25,6 +25,7 @@ from stlc.sweep.executors import Dask, InProcess, Processes
 from stlc.sweep.runner import run_sweep
 from stlc.sweep.spec import KEY, EpisodeSpec
 from stlc.sweep.table import COLUMNS, TIMING, Table, convert, read_table
+from tests.subprocesses import default_sigint
 
 REPO = Path(__file__).resolve().parents[1]
 GRID12 = PushGrid(forces=(80.0, 240.0, 400.0), directions=(0.0, 90.0), phases=(0.0, 0.5))
@@ -208,7 +209,7 @@ def _run_bench(out, *args, **kw):
            "--out", str(out), *args]
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     return subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            start_new_session=True, **kw)
+                            start_new_session=True, preexec_fn=default_sigint, **kw)
 
 
 def _wait_rows(path, n, proc, timeout=120.0):
