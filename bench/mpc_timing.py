@@ -1,17 +1,19 @@
 """Planning time of the STL-MPC against the horizon N (the paper's Fig. 8), smooth and MIP.
 
-For each backend and N = 1..6, runs the closed ROM loop (stlc.loco.romsim) with each push of
-``--push`` and times every re-solve from the push's start to the end of the step after the
-pushed one (warm-started from the shifted previous plan: the MPC's operating condition; the
-first, cold solve of an episode builds the problem and is not counted). Wall time
-(``time.perf_counter``) is what a robot waits for; CPU time (``time.process_time``) is what the
-solve costs when the machine is shared (the two differ by the load of other processes). Writes
-``mpc_timing.csv`` (one row per re-solve) and ``mpc_timing.png``, and prints the median and the
-10-90 % spread per backend and N with the ratios time(N)/time(2), and for the MIP the split of
-a re-solve into building the program (0 when re-used), cvxpy's compilation (re-applying the
+For each variant (``smooth``; ``mip``, the MIP MPC with the step durations fixed;
+``mip-search``, the MIP MPC's timing search, stlc.loco.mpc_mip) and N = 1..6, runs the closed
+ROM loop (stlc.loco.romsim) with each push of ``--push`` and times every re-solve from the
+push's start to the end of the step after the pushed one (warm-started from the shifted
+previous plan: the MPC's operating condition; the first, cold solve of an episode builds the
+problem and is not counted). Wall time (``time.perf_counter``) is what a robot waits for; CPU
+time (``time.process_time``) is what the solve costs when the machine is shared (the two
+differ by the load of other processes). Writes ``mpc_timing.csv`` (one row per re-solve) and
+``mpc_timing.png``, and prints the median and the 10-90 % spread per variant and N with the
+ratios time(N)/time(2) and between variants (:data:`RATIOS`), and for the MIP the split of a
+re-solve into building the program (0 when re-used), cvxpy's compilation (re-applying the
 parameters) and the solver (the backends' ``timings``).
 
-    PYTHONPATH=. python bench/mpc_timing.py --out out/mpc_timing            # both, N = 1..6
+    PYTHONPATH=. python bench/mpc_timing.py --out out/mpc_timing            # all, N = 1..6
     PYTHONPATH=. python bench/mpc_timing.py --backend smooth --N 2 6
 """
 
@@ -28,6 +30,16 @@ import numpy as np
 from stlc.loco.mpc import StlMpc
 from stlc.loco.push import Push
 from stlc.loco.romsim import simulate
+
+#: The variants (``--backend``): StlMpc's keywords.
+VARIANTS: dict[str, dict] = {
+    "smooth": {"backend": "smooth"},
+    "mip": {"backend": "mip", "options": {"timing": "fixed"}},
+    "mip-search": {"backend": "mip", "options": {"timing": "search"}},
+}
+
+#: The ratios of median times printed (variant, baseline) when both ran.
+RATIOS = (("mip", "smooth"), ("mip-search", "smooth"), ("mip-search", "mip"))
 
 #: Pushes of the default run: recoverable ones from four directions and phases.
 PUSHES = ("200@270:0.25", "160@90:0.5", "240@0:0", "200@180:0.75")
@@ -126,8 +138,8 @@ def plot(summary: dict, png: Path, specs: list[str] | None) -> Path:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--backend", action="append", choices=("smooth", "mip"),
-                    help="backend(s) (repeatable; default both)")
+    ap.add_argument("--backend", action="append", choices=tuple(VARIANTS),
+                    help="variant(s) (repeatable; default all)")
     ap.add_argument("--N", type=int, nargs="+", default=[1, 2, 3, 4, 5, 6], help="horizons")
     ap.add_argument("--push", action="append", help=f"pushes (default {', '.join(PUSHES)})")
     ap.add_argument("--spec", nargs="+", metavar="NAME",
@@ -135,7 +147,7 @@ def main() -> None:
                     "mpc_each then mpc; 'mpc' alone is the paper's phi_loco)")
     ap.add_argument("--out", type=Path, default=Path("out/mpc_timing"), help="output directory")
     args = ap.parse_args()
-    backends = args.backend or ["smooth", "mip"]
+    backends = args.backend or list(VARIANTS)
     pushes = [Push.parse(p) for p in (args.push or PUSHES)]
     args.out.mkdir(parents=True, exist_ok=True)
     tag = "-" + "-".join([*backends, *(args.spec or [])])
@@ -145,7 +157,7 @@ def main() -> None:
     for backend in backends:
         for N in args.N:
             start = time.perf_counter()
-            mpc = StlMpc(backend=backend, N=N, spec=args.spec)
+            mpc = StlMpc(N=N, spec=args.spec, **VARIANTS[backend])
             for push in pushes:
                 for r in time_episode(mpc, push):
                     rows.append({"backend": backend, "N": N, **r})
@@ -158,9 +170,10 @@ def main() -> None:
         writer.writerows(rows)
     summary = summarize(rows)
     print(f"\nload average at end: {os.getloadavg()[0]:.2f}")
-    print("backend  N   n   wall median [p10, p90] (ms)    cpu median [p10, p90] (ms)  fallbacks")
+    print("variant     N   n   wall median [p10, p90] (ms)    cpu median [p10, p90] (ms)  "
+          "fallbacks")
     for (backend, N), s in summary.items():
-        print(f"{backend:7s} {N:2d} {s['n']:3.0f}   {1000 * s['wall_median']:7.1f} "
+        print(f"{backend:10s} {N:2d} {s['n']:3.0f}   {1000 * s['wall_median']:7.1f} "
               f"[{1000 * s['wall_p10']:6.1f}, {1000 * s['wall_p90']:7.1f}]      "
               f"{1000 * s['cpu_median']:7.1f} [{1000 * s['cpu_p10']:6.1f}, "
               f"{1000 * s['cpu_p90']:7.1f}]   {s['fallbacks']:.0f}")  # fmt: skip
@@ -175,18 +188,18 @@ def main() -> None:
                       f"{s['wall_median'] / base['wall_median']:.2f} (wall), "
                       f"{s['cpu_median'] / base['cpu_median']:.2f} (cpu)")  # fmt: skip
     for (backend, N), s in summary.items():
-        if backend == "mip":
+        if backend.startswith("mip"):
             share = (s["build_median"] + s["compile_median"]) / s["solver_median"]
-            print(f"mip N = {N}: median build {1000 * s['build_median']:.1f} ms + cvxpy "
+            print(f"{backend} N = {N}: median build {1000 * s['build_median']:.1f} ms + cvxpy "
                   f"{1000 * s['compile_median']:.1f} ms per re-solve, solver "
                   f"{1000 * s['solver_median']:.1f} ms: build / solve = {share:.1%}")
-    if "smooth" in backends and "mip" in backends:
+    for name, base in RATIOS:
         for N in args.N:
-            if ("smooth", N) in summary and ("mip", N) in summary:
-                mip, smooth = summary[("mip", N)], summary[("smooth", N)]
-                print(f"N = {N}: mip/smooth median time = "
-                      f"{mip['wall_median'] / smooth['wall_median']:.1f} (wall), "
-                      f"{mip['cpu_median'] / smooth['cpu_median']:.1f} (cpu)")
+            if (name, N) in summary and (base, N) in summary:
+                a, b = summary[(name, N)], summary[(base, N)]
+                print(f"N = {N}: {name}/{base} median time = "
+                      f"{a['wall_median'] / b['wall_median']:.1f} (wall), "
+                      f"{a['cpu_median'] / b['cpu_median']:.1f} (cpu)")
     png = plot(summary, args.out / f"mpc_timing{tag}.png", args.spec)
     print(f"\nwrote {csv_path} and {png}")
 

@@ -9,11 +9,11 @@ import pytest
 
 from stlc.core import NUMPY_FUNCTIONS, Apply, Num, Pred, Signal, eval_expr
 from stlc.formula import Formula
-from stlc.loco.mpc import StlMpc
+from stlc.loco.mpc import StlMpc, first_step_bounds, retime
 from stlc.loco.mpc_mip import linear_predicates
 from stlc.loco.rom import NominalGait, Stance, swing_profile
 from tests.strategies import SIGNALS
-from tests.test_loco_mpc import _assert_rom_plan
+from tests.test_loco_mpc import _assert_rom_plan, _rho_by_hand
 
 
 def test_tangent_signals_keep_the_robustness():
@@ -102,3 +102,101 @@ def test_a_moved_stance_foot_rebuilds_only_specs_over_the_feet():
         mpc.solve(x, Stance.LEFT, 0.1, np.array([0.05, 0.15, 0.0]))
         backend = mpc._backends[(mpc.specs[0], Stance.LEFT)]
         assert backend.builds == want
+
+
+# ---------------------------------------------------------------------------- the timing search
+
+#: A state after a push: 0.2 s into a left-stance step, 0.5 m/s added forward and sideways.
+#: With the durations fixed the MIP MPC's best plan violates the spec (rho_check -0.50).
+PUSHED = (0.2, (0.5, 0.5))
+
+
+def _pushed_state(gait):
+    elapsed, (dvx, dvy) = PUSHED
+    x = NominalGait.of(gait).state(Stance.LEFT, elapsed)
+    x[3] += dvx
+    x[4] += dvy
+    return x, elapsed
+
+
+def test_timing_search_beats_the_fixed_timing_from_the_same_state():
+    """From the same pushed state (both from ALIP's warm start) the timing search's plan is at
+    least as robust as the fixed-timing plan -- here strictly, by the robustness computed by
+    hand from the knots (tests.test_loco_mpc._rho_by_hand, not the monitor) and by the
+    monitor -- and its durations obey eq. 8 (T^0 within the step's remainder, T^1..T^N within
+    [T_min, T_max]) and are the ones the message records."""
+    fixed = StlMpc(backend="mip", options={"timing": "fixed"})
+    search = StlMpc(backend="mip", options={"timing": "search"})
+    x, elapsed = _pushed_state(fixed.gait)
+    a, b = fixed.solve(x, Stance.LEFT, elapsed), search.solve(x, Stance.LEFT, elapsed)
+    assert a.spec == b.spec == "mpc"  # mpc_each cannot be met from there
+    rho_a, rho_b = _rho_by_hand(a, "mpc"), _rho_by_hand(b, "mpc")
+    assert rho_a == pytest.approx(a.rho_check, abs=1e-9)
+    assert rho_b == pytest.approx(b.rho_check, abs=1e-9)
+    assert rho_a < 0 and rho_b > rho_a + 0.1
+    np.testing.assert_allclose(a.T[1:], search.gait.T_nom)  # fixed: T^1..T^N nominal
+    assert not np.allclose(b.T[1:], search.gait.T_nom)
+    _assert_rom_plan(b, search, x, elapsed)  # the dynamics (5-6, 9) at b.T and eq. 8
+    timing = "timing T = (" + ", ".join(f"{t:.3f}" for t in b.T) + ")"
+    assert timing in b.message
+
+
+def test_the_search_stopped_at_once_is_the_fixed_timing():
+    """With a stop threshold every plan reaches (-inf) the search solves only the warm
+    start's timing: the same plan as the fixed timing (from ALIP's nominal timing)."""
+    fixed = StlMpc(backend="mip", options={"timing": "fixed"})
+    stopped = StlMpc(backend="mip", options={"timing": "search", "timing_stop": -np.inf})
+    x, elapsed = _pushed_state(fixed.gait)
+    a, b = fixed.solve(x, Stance.LEFT, elapsed), stopped.solve(x, Stance.LEFT, elapsed)
+    np.testing.assert_allclose(b.T, a.T)
+    np.testing.assert_allclose(b.x, a.x, atol=1e-6)
+    assert b.rho_check == pytest.approx(a.rho_check, abs=1e-9)
+    assert "candidate 1 of 1" in b.message
+
+
+def test_a_floor_above_the_optimum_prunes_the_candidate():
+    """The incumbent's bound: with the objective's floor above the MILP's optimum the
+    candidate is infeasible, with it just below the optimum the same plan comes back."""
+    mpc = StlMpc(backend="mip", spec="mpc", options={"timing": "search"})
+    x, elapsed = _pushed_state(mpc.gait)
+    origin = np.zeros(3)
+    guess = mpc.alip_guess(x, Stance.LEFT, elapsed, origin,
+                           first_step_bounds(elapsed, mpc.gait, mpc.T_bounds))  # fmt: skip
+    backend = mpc._backend("mpc", Stance.LEFT)
+    free, _ = backend._candidate(x, elapsed, origin, guess, guess.T)
+    optimum = float(backend.program.problem.value)
+    assert free is not None and free.rho is not None
+    for floor, solved in ((optimum + 1e-3, False), (optimum - 1e-3, True)):
+        out, message = backend._candidate(x, elapsed, origin, guess, guess.T, floor)
+        assert (out is not None) == solved, message
+        if solved:
+            assert float(backend.program.problem.value) == pytest.approx(optimum, abs=1e-5)
+    assert backend.builds == 1
+
+
+def test_retimed_plans_keep_the_footholds_and_obey_the_rom():
+    mpc = StlMpc(backend="mip")
+    x, elapsed = _pushed_state(mpc.gait)
+    bounds0 = first_step_bounds(elapsed, mpc.gait, mpc.T_bounds)
+    guess = mpc.alip_guess(x, Stance.LEFT, elapsed, np.zeros(3), bounds0)
+    T = np.array([0.15, 0.45, 0.35])
+    plan = retime(guess, x, T, mpc.gait)
+    np.testing.assert_array_equal(plan.T, T)
+    np.testing.assert_allclose(plan.x[:, -1, 6:8], guess.x[:, -1, 6:8])  # the same touchdowns
+    _assert_rom_plan(plan, mpc, x, elapsed)
+    K = plan.knots
+    phase = (elapsed + np.arange(1, K + 1) * T[0] / K) / (elapsed + T[0])
+    np.testing.assert_allclose(plan.x[0, 1:, 8], mpc.gait.swing_height * swing_profile(phase),
+                               atol=1e-12)
+
+
+def test_bad_timing_options_are_data_errors():
+    from stlc.errors import DataError
+
+    x, elapsed = _pushed_state(StlMpc(backend="mip").gait)
+    for options, match in (({"timing": "free"}, "timing"), ({"T_offsets": ()}, "T_offsets"),
+                           ({"T_offsets": (0.05, float("nan"))}, "T_offsets"),
+                           ({"T_offsets": "x"}, "T_offsets"),
+                           ({"timing_stop": "high"}, "timing_stop")):  # fmt: skip
+        with pytest.raises(DataError, match=match):
+            StlMpc(backend="mip", options=options).solve(x, Stance.LEFT, elapsed)

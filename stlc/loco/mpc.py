@@ -143,21 +143,31 @@ def shift_plan(
         start = x[6:9] if j == 0 else -sw[j - 1, K]
         sw[j] += fade * (start - sw[j, 0])
         sw[j, K, 2] = 0.0  # the guard
-    us = np.diff(sw, axis=1) / (Ts / K)[:, None, None]
-    return dataclasses.replace(
-        prev,
-        x=rollout(x, us, Ts, gait),
-        u=us,
-        T=Ts,
-        stance=legs,
-        elapsed=elapsed,
-        origin=origin,
-        status="shifted",
-        rho=None,
-        rho_check=None,
-        solve_time=None,
-        message="",
-    )
+    return _along(prev, x, sw, Ts, gait, stance=legs, elapsed=elapsed, origin=origin,
+                  status="shifted")  # fmt: skip
+
+
+def retime(plan: LocoPlan, x: np.ndarray, T: np.ndarray, gait: GaitParams) -> LocoPlan:
+    """``plan`` with the step durations ``T``: the same swing-foot knots (footholds, and each
+    path at the same knots), segment 0's pinned swing heights moved to their phase over the new
+    T^0 (:meth:`~stlc.loco.transcription.Knots.swing_height`), the inputs that move the foot
+    between the knots in the new time and the CoM rolled out from ``x`` (:func:`rollout`): the
+    MIP MPC's warm start for a candidate timing (it satisfies eq. 5-6 and 9 exactly)."""
+    T = np.asarray(T, dtype=float)
+    sw = plan.x[..., 6:9].copy()
+    pinned = np.array(plan.grid.pinned)
+    sw[0, pinned, 2] = plan.grid.swing_height(0, pinned, plan.elapsed, float(T[0]), gait)
+    return _along(plan, x, sw, T, gait, status="retimed")
+
+
+def _along(plan: LocoPlan, x: np.ndarray, sw: np.ndarray, T: np.ndarray, gait: GaitParams,
+           **changes: Any) -> LocoPlan:  # fmt: skip
+    """``plan`` with the swing-foot knots ``sw`` (S, K+1, 3) reached in the durations ``T``:
+    their inputs, and the CoM rolled out from ``x``; the optimiser's fields cleared."""
+    us = np.diff(sw, axis=1) / (T / plan.knots)[:, None, None]
+    return dataclasses.replace(plan, x=rollout(x, us, T, gait), u=us, T=T, rho=None,
+                               rho_check=None, solve_time=None, message="",
+                               **changes)  # fmt: skip
 
 
 class StlMpc:

@@ -51,6 +51,7 @@ from stlc.backends.linearize import linearize
 from stlc.backends.mip import compile_mip
 from stlc.core import Expr, Node, Num, Pred, Signal, affine_form, formula_signals, signals_of
 from stlc.errors import DataError
+from stlc.loco.mpc import retime
 from stlc.loco.mpc_problem import MpcProblem, Result
 from stlc.loco.plan import LocoPlan
 from stlc.loco.rom import N_INPUT, N_STATE, Y_NAMES, discrete_matrices, mirror, reset
@@ -78,7 +79,32 @@ TRUST: tuple[float, float] | None = (0.05, 0.25)
 #: program is re-used while the tangents at later warm starts stay within.
 LIN_PAD = 1.0
 
-_OPTIONS = ("T0_offsets", "encoding", "time_limit", "solver", "solver_options", "trust")
+#: The timing of the MILPs (option ``timing``): "fixed" (T^1..T^N = T_nom, T^0 the warm
+#: start's and ``T0_offsets`` around it) or "search" (module docstring).
+TIMINGS = ("fixed", "search")
+TIMING = "fixed"
+#: The search's moves of one step's duration (s), and the incumbent's rho_check at which it
+#: stops (None: it tries every candidate).
+T_OFFSETS: tuple[float, ...] = (-0.05, 0.05)
+TIMING_STOP: float | None = None
+
+#: The objective's floor when none is imposed (a finite number: a Parameter's value).
+FREE = 1e6
+
+_OPTIONS = ("T0_offsets", "timing", "T_offsets", "timing_stop", "encoding", "time_limit",
+            "solver", "solver_options", "trust")  # fmt: skip
+
+
+def _offsets(value: Any) -> tuple[float, ...]:
+    """The option T_offsets, checked: nonzero finite durations (s)."""
+    try:
+        out = tuple(float(v) for v in value)
+    except (TypeError, ValueError):
+        out = ()
+    if not out or not all(np.isfinite(v) and v != 0 for v in out):
+        raise DataError("option T_offsets of the MIP MPC must be nonzero finite durations (s), "
+                        f"got {value!r}")  # fmt: skip
+    return out
 
 
 class Backend:
@@ -97,6 +123,17 @@ class Backend:
         self.K, self.S = self.knots.K, self.knots.S
         default = STONE_T0_OFFSETS if problem.on_stones else T0_OFFSETS
         self.offsets = tuple(options.get("T0_offsets", default))
+        timing = options.get("timing", TIMING)
+        if timing not in TIMINGS:
+            raise DataError(f"option timing of the MIP MPC must be one of {', '.join(TIMINGS)}, "
+                            f"got {timing!r}")  # fmt: skip
+        self.search = timing == "search"
+        self.T_offsets = _offsets(options.get("T_offsets", T_OFFSETS))
+        stop = options.get("timing_stop", TIMING_STOP)
+        if not (stop is None or (isinstance(stop, int | float) and not np.isnan(stop))):
+            raise DataError(f"option timing_stop of the MIP MPC must be a robustness or None, "
+                            f"got {stop!r}")  # fmt: skip
+        self.stop_at = None if stop is None else float(stop)
         self.encoding = options.get("encoding", "standard")
         self.time_limit = options.get("time_limit")
         self.solver = str(options.get("solver", AUTO["l1"][0])).upper()
@@ -123,39 +160,87 @@ class Backend:
         bounds0: tuple[float, float],
         continuing: bool,
     ) -> Result:
-        """Solve one MILP per T^0 candidate; keep the best by exact objective."""
+        """Solve the MILPs of the timing candidates; keep the best plan by exact objective."""
         self.timings = {}
-        base = float(np.clip(guess.T[0], *bounds0))
-        candidates = sorted({base, *(float(np.clip(base + d, *bounds0)) for d in self.offsets)})
-        at = guess.signals()
-        best: tuple[float, LocoPlan] | None = None
-        messages = []
-        for T0 in candidates:
-            for trust in dict.fromkeys((self.trust, None)):  # without it if it is infeasible
-                plan, message = self._milp(x, elapsed, origin, at, guess, T0, trust)
-                note = "" if trust else " (no trust region)"
-                messages.append(f"T0 = {T0:.3f}{note}: {message}")
-                if plan is not None:
-                    break
-            if plan is None:
-                continue
-            score = self._score(plan)
-            if best is None or score > best[0]:
-                best = (score, plan)
-        message = "; ".join(messages)
-        if best is None:
+        kept, kept_rho = self._scored(guess)
+        if not self._collision_free(guess):
+            kept = -np.inf
+        search = _Search(self._scored, kept, kept_rho)
+        if self.search:
+            self._search(search, x, elapsed, origin, guess, bounds0)
+        else:
+            base = float(np.clip(guess.T[0], *bounds0))
+            for T0 in sorted({base, *(float(np.clip(base + d, *bounds0)) for d in self.offsets)}):
+                T = np.array([T0] + [self.T_full] * (self.S - 1))
+                search.add(T, *self._candidate(x, elapsed, origin, guess, T))
+        message = "; ".join(search.messages)
+        if search.plan is None:
             return Result(None, message)
-        if self._score(guess) > best[0] and self._collision_free(guess):
+        plan = search.plan
+        if kept > search.score:
             # the linearised step made the exact objective worse: keep the start (the test of
             # a sequential linear programming step)
             message += "; kept the warm start (the MILP step did not improve rho_check - cost)"
-            best = (best[0], dataclasses.replace(guess, status="optimal", rho=None))
-        return Result(dataclasses.replace(best[1], message=message), message)
+            plan = dataclasses.replace(guess, status="optimal", rho=None)
+        elif self.search:
+            message += f"; timing T = {_durations(plan.T)} ({search.summary()})"
+        return Result(dataclasses.replace(plan, message=message), message)
+
+    def _search(self, search: _Search, x: np.ndarray, elapsed: float, origin: np.ndarray,
+                guess: LocoPlan, bounds0: tuple[float, float]) -> None:  # fmt: skip
+        """The timing search: the warm start's durations (as the fixed MPC: no bound), then
+        a coordinate search (each step's duration in turn moved by each of ``T_offsets`` from
+        the best timing so far), each candidate started from the incumbent retimed
+        (:func:`stlc.loco.mpc.retime`) and bounded by the incumbent's exact objective: a
+        candidate whose MILP cannot reach it is infeasible (pruned)."""
+        lo = np.array([bounds0[0], *[self.problem.T_bounds[0]] * (self.S - 1)])
+        hi = np.array([bounds0[1], *[self.problem.T_bounds[1]] * (self.S - 1)])
+        T = np.clip(guess.T, lo, hi)
+        point = guess if np.array_equal(T, guess.T) else retime(guess, x, T, self.gait)
+        search.add(T, *self._candidate(x, elapsed, origin, point, T))
+        centre, seen = T, [T]
+        for j in range(self.S):
+            if search.stop(self.stop_at):
+                break
+            for d in self.T_offsets:
+                T = centre.copy()
+                T[j] = np.clip(T[j] + d, lo[j], hi[j])
+                if any(np.allclose(T, t, rtol=0, atol=1e-9) for t in seen):
+                    continue
+                seen.append(T)
+                floor = search.bound()
+                plan, message = self._candidate(x, elapsed, origin, point, T, floor,
+                                                retime(point, x, T, self.gait))  # fmt: skip
+                if search.add(T, plan, message, pruned=floor is not None and plan is None):
+                    centre = T
+
+    def _candidate(self, x: np.ndarray, elapsed: float, origin: np.ndarray, point: LocoPlan,
+                   T: np.ndarray, floor: float | None = None,
+                   start: LocoPlan | None = None) -> tuple[LocoPlan | None, str]:  # fmt: skip
+        """The MILP of one timing ``T`` linearised at ``start`` (its trust region; without it
+        if it is infeasible, unless a ``floor`` on the objective is imposed: then infeasible
+        means the candidate cannot beat the incumbent)."""
+        at = point.signals()
+        messages = []
+        for trust in dict.fromkeys((self.trust, None if floor is None else self.trust)):
+            plan, message = self._milp(x, elapsed, origin, at, point, T, trust, floor,
+                                       point if start is None else start)  # fmt: skip
+            note = "" if trust else " (no trust region)"
+            label = _durations(T) if self.search else f"T0 = {T[0]:.3f}"
+            messages.append(f"{label}{note}: {message}")
+            if plan is not None:
+                break
+        return plan, "; ".join(messages)
 
     def _score(self, plan: LocoPlan) -> float:
         """The exact objective: rho_check - the input cost."""
+        return self._scored(plan)[0]
+
+    def _scored(self, plan: LocoPlan) -> tuple[float, float]:
+        """(the exact objective, rho_check) of a plan."""
         u = plan.u.reshape(-1, N_INPUT)
-        return self.problem.check(plan) - self._cost(u, lambda e: float(np.abs(e).sum()))
+        rho = self.problem.check(plan)
+        return rho - self._cost(u, lambda e: float(np.abs(e).sum())), rho
 
     def _cost(self, U: Any, abs_sum: Callable[[Any], Any]) -> Any:
         """The input cost (module docstring) of the (S K, 3) inputs, numpy or cvxpy, with
@@ -171,20 +256,22 @@ class Backend:
         elapsed: float,
         origin: np.ndarray,
         at: dict,
-        guess: LocoPlan,
-        T0: float,
+        point: LocoPlan,
+        T: np.ndarray,
         trust: tuple[float, float] | None,
+        floor: float | None,
+        mip_start: LocoPlan,
     ) -> tuple[LocoPlan | None, str]:
         start = time.perf_counter()
-        ref = guess.x.reshape(self.knots.n_knots, N_STATE)
+        ref = point.x.reshape(self.knots.n_knots, N_STATE)
         program = self.program
         if program is None or not program.holds(x, ref, origin, at):
             program = self.program = Program(self, x, ref, origin, at)
             self.builds += 1
         built = time.perf_counter()
-        program.set(x, ref, origin, at, elapsed, T0, trust)
+        program.set(x, ref, origin, at, elapsed, T, trust, floor)
         out = run(program.problem, self.solver, self.time_limit,
-                  solver_options=self.solver_options, start=program.start(guess, at))  # fmt: skip
+                  solver_options=self.solver_options, start=program.start(mip_start))  # fmt: skip
         for key, value in (("build", built - start), ("compile", out.compile_time),
                            ("solve", out.solve_time)):  # fmt: skip
             self.timings[key] = self.timings.get(key, 0.0) + value
@@ -196,7 +283,7 @@ class Backend:
         plan = LocoPlan(
             x=np.asarray(X.value).reshape(S, K + 1, N_STATE),
             u=np.asarray(U.value).reshape(S, K, N_INPUT),
-            T=np.array([T0] + [self.T_full] * (S - 1)),
+            T=np.array(T, dtype=float),
             stance=self.legs,
             status=out.status,
             message=message,
@@ -211,6 +298,55 @@ class Backend:
         if collision is None:
             return True
         return bool(np.all(collision_values(collision, plan) >= self.problem.eps - 1e-6))
+
+class _Search:
+    """The incumbent of one solve's timing candidates: the best plan by exact objective
+    (rho_check - cost), against the warm start's (``kept``: -inf when it is not admissible)."""
+
+    def __init__(self, scored: Callable[[LocoPlan], tuple[float, float]], kept: float,
+                 kept_rho: float) -> None:  # fmt: skip
+        self.scored = scored
+        self.kept, self.kept_rho = kept, kept_rho
+        self.plan: LocoPlan | None = None
+        self.score = self.rho = -np.inf
+        self.messages: list[str] = []
+        self.n = self.pruned = 0
+        self.chosen = 0
+
+    def add(self, T: np.ndarray, plan: LocoPlan | None, message: str,
+            pruned: bool = False) -> bool:  # fmt: skip
+        """Record a candidate's outcome; whether its plan is the new incumbent."""
+        self.messages.append(f"pruned: {message}" if pruned else message)
+        self.n += 1
+        self.pruned += pruned
+        if plan is None:
+            return False
+        score, rho = self.scored(plan)
+        if score <= self.score:
+            return False
+        self.plan, self.score, self.rho, self.chosen = plan, score, rho, self.n
+        return True
+
+    def bound(self) -> float | None:
+        """The incumbent's exact objective, the floor of the next candidate (None: none)."""
+        best = max(self.kept, self.score)
+        return None if best == -np.inf else float(best)
+
+    def stop(self, threshold: float | None) -> bool:
+        """Whether the incumbent's rho_check reaches ``threshold`` (None: never)."""
+        if threshold is None:
+            return False
+        rho = self.kept_rho if self.kept >= self.score else self.rho
+        return rho >= threshold
+
+    def summary(self) -> str:
+        return (f"candidate {self.chosen} of {self.n}, {self.pruned} pruned by the "
+                "incumbent's bound")  # fmt: skip
+
+
+def _durations(T: np.ndarray) -> str:
+    return "(" + ", ".join(f"{t:.3f}" for t in T) + ")"
+
 
 class Lin(NamedTuple):
     """A nonlinear predicate's margin ``expr`` (of ``signals``), replaced by the signal
@@ -277,19 +413,19 @@ class Program:
         n = knots.n_knots
         self.x0 = cp.Parameter(N_STATE, name="x0")
         self.lo, self.hi = cp.Parameter((n, N_STATE), name="lo"), cp.Parameter((n, N_STATE))
-        self.A0 = cp.Parameter((N_STATE, N_STATE), name="A0")
-        self.B0 = cp.Parameter((N_STATE, N_INPUT), name="B0")
+        self.A = [cp.Parameter((N_STATE, N_STATE), name=f"A{j}") for j in range(S)]
+        self.B = [cp.Parameter((N_STATE, N_INPUT), name=f"B{j}") for j in range(S)]
         pinned = np.array(knots.pinned)
         self.h0 = cp.Parameter(pinned.size, name="h0")
         self.origin = origin[:2].copy()
         cons = [X[0] == self.x0, X - self.lo >= 0, self.hi - X >= 0]
         for j in range(S):
-            A, B = (self.A0, self.B0) if j == 0 else discrete_matrices(b.T_full, g)
             a, u = knots.index(j, 0), knots.input_index(j, 0)
-            cons.append(X[a + 1 : a + K + 1] == X[a : a + K] @ A.T + U[u : u + K] @ B.T)
+            cons.append(X[a + 1 : a + K + 1] == X[a : a + K] @ self.A[j].T
+                        + U[u : u + K] @ self.B[j].T)  # fmt: skip
             if j > 0:
                 cons.append(X[a] == b.R @ X[knots.index(j - 1, K)])
-            h = self.h0 if j == 0 else knots.swing_height(j, pinned, 0.0, b.T_full, g)
+            h = self.h0 if j == 0 else knots.swing_height(j, pinned, 0.0, g.T_nom, g)
             cons.append(X[knots.index(j, pinned), 8] == h)
         self.collision = None
         if b.problem.collision is not None:
@@ -319,8 +455,12 @@ class Program:
         self.bounds = bounds
         self.enc = compile_mip(b.linear, self.used, encoding=b.encoding,
                                bounds={s: bounds[s] for s in used})  # fmt: skip
-        objective = cp.Maximize(self.enc.rho - b._cost(U, lambda e: cp.sum(cp.abs(e))))
-        self.problem = cp.Problem(objective, cons + self.enc.constraints)
+        value = self.enc.rho - b._cost(U, lambda e: cp.sum(cp.abs(e)))
+        self.floor = None
+        if b.search:  # the incumbent's bound on the objective (Backend.solve)
+            self.floor = cp.Parameter(name="floor")
+            cons.append(value >= self.floor)
+        self.problem = cp.Problem(cp.Maximize(value), cons + self.enc.constraints)
 
     def _signal_bounds(self, signals: dict) -> dict[str, tuple[Any, Any]]:
         """Bounds of the transcription's signals over the state box (rows of the grid)."""
@@ -374,9 +514,13 @@ class Program:
         return all(np.all(lo >= blo) and np.all(hi <= bhi) for (lo, hi), (blo, bhi) in pairs)
 
     def set(self, x: np.ndarray, ref: np.ndarray, origin: np.ndarray, at: dict,
-            elapsed: float, T0: float, trust: tuple[float, float] | None) -> None:  # fmt: skip
-        """The parameter values of one MILP."""
+            elapsed: float, T: np.ndarray, trust: tuple[float, float] | None,
+            floor: float | None = None) -> None:  # fmt: skip
+        """The parameter values of one MILP: durations ``T``, and with a ``floor`` the
+        objective must reach it (the program must have been built for a search)."""
         b = self.backend
+        if self.floor is not None:
+            self.floor.value = -FREE if floor is None else max(floor, -FREE)
         self.x0.value = x
         box = np.broadcast_to(self.span, ref.shape)
         lo, hi = -box, box
@@ -387,10 +531,11 @@ class Program:
         lo, hi = lo.copy(), hi.copy()
         lo[0], hi[0] = np.minimum(lo[0], x), np.maximum(hi[0], x)  # knot 0 is x
         self.lo.value, self.hi.value = lo, hi
-        A, B = discrete_matrices(T0, b.gait)
-        self.A0.value, self.B0.value = A, B
-        self.h0.value = np.asarray(
-            b.knots.swing_height(0, np.array(b.knots.pinned), elapsed, T0, b.gait), dtype=float)
+        for j, Tj in enumerate(T):
+            self.A[j].value, self.B[j].value = discrete_matrices(float(Tj), b.gait)
+        pinned = np.array(b.knots.pinned)
+        self.h0.value = np.asarray(b.knots.swing_height(0, pinned, elapsed, float(T[0]), b.gait),
+                                   dtype=float)  # fmt: skip
         if self.collision is not None:
             values, jac, xbar = self.collision(ref.reshape(b.S, b.K + 1, N_STATE))
             self.J.value = jac.reshape(-1, N_STATE)
@@ -399,14 +544,15 @@ class Program:
         for lin, (a, c) in zip(b.lins, self.tangents, strict=True):
             a.value, c.value = self._tangent(lin, at)
 
-    def start(self, guess: LocoPlan, at: dict) -> dict:
-        """The warm start as a MIP start: its knots, inputs and the encoding's values there."""
-        values = dict(at)
+    def start(self, plan: LocoPlan) -> dict:
+        """A plan as a MIP start: its knots, inputs and the encoding's values there (with the
+        tangents of the parameters set)."""
+        values = at = plan.signals()
         for lin, (a, c) in zip(self.backend.lins, self.tangents, strict=True):
             y = np.array([np.broadcast_to(at[s], c.shape) for s in lin.signals])
             values[lin.name] = c.value + (a.value * y).sum(axis=0)  # the margin at the point
         start = self.enc.start({s: values[s] for s in self.used})
-        return {self.X: guess.x.reshape(self.X.shape), self.U: guess.u.reshape(self.U.shape),
+        return {self.X: plan.x.reshape(self.X.shape), self.U: plan.u.reshape(self.U.shape),
                 **start.values}  # fmt: skip
 
 

@@ -22,14 +22,14 @@ from stlc.sweep.spec import EpisodeSpec, grid_specs
 from stlc.sweep.table import solve_stats
 
 
-def _stl_mpc(backend: str) -> Callable[..., Planner]:
+def _stl_mpc(backend: str, **options: Any) -> Callable[..., Planner]:
     def make(collision: bool = False, **kw: Any) -> Planner:
         """``collision``: constraint (7) with the shipped self-collision MLPs."""
         from stlc.loco.collision import CollisionModel
         from stlc.loco.mpc import StlMpc
 
         return StlMpc(backend=backend, collision=CollisionModel.load() if collision else None,
-                      **kw)  # fmt: skip
+                      options=options, **kw)  # fmt: skip
 
     return make
 
@@ -39,6 +39,7 @@ ROM_PLANNERS: dict[str, Callable[..., Planner]] = {
     "alip": RomAlipPlanner,
     "smooth-mpc": _stl_mpc("smooth"),
     "mip-mpc": _stl_mpc("mip"),
+    "mip-mpc-search": _stl_mpc("mip", timing="search"),
 }
 
 
