@@ -1,13 +1,27 @@
-"""The MIP STL-MPC backend: eq. 4-9 as a mixed-integer linear program (cvxpy, SCIP), T fixed.
+"""The MIP STL-MPC backend: eq. 4-9 as a mixed-integer linear program (cvxpy, SCIP).
 
-The dynamics (5) are bilinear in (T, x), so the step durations are fixed per solve and the
-knots follow ``x+ = A(T^j) x + B(T^j) u`` (:func:`stlc.loco.rom.discrete_matrices`): T^j = T_nom
-for the full steps; T^0 (the remainder of the current step) is taken from a small candidate
-set, each candidate solved in turn and the plan with the best exact objective (rho_check - cost)
-kept. The candidates are the warm start's T^0 (the shifted previous plan's timing, or ALIP's
-T_nom - elapsed) and that value moved by each of ``T0_OFFSETS`` (``STONE_T0_OFFSETS`` on
-stepping stones), clipped into the bounds of T^0. docs/locomotion-mpc.md measures one
-candidate against three.
+The dynamics (5) are bilinear in (T, x), so each MILP fixes the step durations and its knots
+follow ``x+ = A(T^j) x + B(T^j) u`` (:func:`stlc.loco.rom.discrete_matrices`; A, B and segment
+0's pinned swing heights are the only data that depend on T, and they are Parameters). Which
+durations, the option ``timing`` says:
+
+- ``"fixed"`` (the default): T^1..T^N = T_nom; T^0 (the remainder of the current step) is the
+  warm start's (the shifted previous plan's timing, or ALIP's T_nom - elapsed) and that value
+  moved by each of ``T0_offsets`` (``STONE_T0_OFFSETS`` on stepping stones), clipped into the
+  bounds of T^0; each candidate is solved and the plan with the best exact objective
+  (rho_check - cost) kept.
+- ``"search"``: step timing. The warm start's durations T^0..T^N (clipped into eq. 8) are
+  solved first, as above; unless the incumbent's rho_check already reaches ``timing_stop``
+  (default 0: the spec is met, so only a plan that does not satisfy it searches), a coordinate
+  search follows: each step's duration in turn is moved by each of ``T_offsets`` (default
+  +/-0.05 s) from the best timing so far. Every candidate is linearised at the warm start (so
+  that the program is re-used: only the dynamics' Parameters change) with the warm start
+  retimed (:func:`stlc.loco.mpc.retime`) as its MIP start, and it must beat the incumbent:
+  the objective rho - cost >= the incumbent's exact objective is a constraint (a Parameter),
+  so a candidate that cannot is infeasible (pruned). The incumbent (best exact objective,
+  starting from the warm start's) wins; the plan's T is its timing and its message says which
+  candidate it was. Across re-solves the warm start carries the chosen timing, so the search
+  moves the durations step by step. docs/locomotion-mpc.md measures both timings.
 
 Robustness is exact (``stlc.compile_mip``, big-M from the signal bounds below, which are also
 imposed on the variables so that M is valid), but the predicates that are not linear in the
@@ -23,15 +37,17 @@ norm gives. ``rho`` of the plan is the MILP's (linearised) robustness; ``rho_che
 exact monitor's.
 
 **Re-solves.** The MILP is built once per backend (spec and stance legs) as a cvxpy problem
-with Parameters (:class:`Program`): the measured state, the trust region, segment 0's dynamics
-and swing heights (functions of T^0 and the time elapsed), the linearised collision
-constraint, and the nonlinear predicates' tangents (each such predicate becomes a predicate
-over a new signal, :func:`linear_predicates`). A re-solve sets the values, so cvxpy only
+with Parameters (:class:`Program`): the measured state, the trust region, each segment's
+dynamics and segment 0's swing heights (functions of the durations and the time elapsed), the
+objective's floor (the search's), the linearised collision constraint, and the nonlinear
+predicates' tangents (each such predicate becomes a predicate over a new signal,
+:func:`linear_predicates`). A re-solve sets the values, so cvxpy only
 re-applies them to its cached canonical form; the warm start goes to the solver as a MIP start
 (its encoding values from :meth:`stlc.backends.mip.MipEncoding.start`). A new program is built
 when the data leave the box the big-Ms were derived from (:meth:`Program.holds`).
 
-Options (``StlMpc(options=...)``): ``T0_offsets`` (default ``T0_OFFSETS``), ``encoding``
+Options (``StlMpc(options=...)``): ``timing`` (above), ``T0_offsets`` (default
+``T0_OFFSETS``, the fixed timing's), ``T_offsets``, ``timing_stop`` (the search's), ``encoding``
 (``"standard"``/``"reduced"``), ``time_limit`` (s, per MILP), ``solver`` (default
 ``stlc.synth.mip.AUTO["l1"]``, SCIP: measured in docs/locomotion-mpc.md), ``solver_options``,
 ``trust``.
@@ -172,7 +188,7 @@ class Backend:
             base = float(np.clip(guess.T[0], *bounds0))
             for T0 in sorted({base, *(float(np.clip(base + d, *bounds0)) for d in self.offsets)}):
                 T = np.array([T0] + [self.T_full] * (self.S - 1))
-                search.add(T, *self._candidate(x, elapsed, origin, guess, T))
+                search.add(*self._candidate(x, elapsed, origin, guess, T))
         message = "; ".join(search.messages)
         if search.plan is None:
             return Result(None, message)
@@ -188,16 +204,16 @@ class Backend:
 
     def _search(self, search: _Search, x: np.ndarray, elapsed: float, origin: np.ndarray,
                 guess: LocoPlan, bounds0: tuple[float, float]) -> None:  # fmt: skip
-        """The timing search: the warm start's durations (as the fixed MPC: no bound), then
-        a coordinate search (each step's duration in turn moved by each of ``T_offsets`` from
-        the best timing so far), each candidate started from the incumbent retimed
-        (:func:`stlc.loco.mpc.retime`) and bounded by the incumbent's exact objective: a
-        candidate whose MILP cannot reach it is infeasible (pruned)."""
+        """The timing search (module docstring): the warm start's durations (as the fixed
+        timing: no bound), then, until the incumbent reaches ``timing_stop``, a coordinate
+        search (each step's duration in turn moved by each of ``T_offsets`` from the best
+        timing so far), each candidate linearised at the warm start, started from it retimed
+        (:func:`stlc.loco.mpc.retime`) and bounded by the incumbent's exact objective."""
         lo = np.array([bounds0[0], *[self.problem.T_bounds[0]] * (self.S - 1)])
         hi = np.array([bounds0[1], *[self.problem.T_bounds[1]] * (self.S - 1)])
         T = np.clip(guess.T, lo, hi)
-        point = guess if np.array_equal(T, guess.T) else retime(guess, x, T, self.gait)
-        search.add(T, *self._candidate(x, elapsed, origin, point, T))
+        start = guess if np.array_equal(T, guess.T) else retime(guess, x, T, self.gait)
+        search.add(*self._candidate(x, elapsed, origin, guess, T, start=start))
         centre, seen = T, [T]
         for j in range(self.S):
             if search.stop(self.stop_at):
@@ -209,17 +225,18 @@ class Backend:
                     continue
                 seen.append(T)
                 floor = search.bound()
-                plan, message = self._candidate(x, elapsed, origin, point, T, floor,
-                                                retime(point, x, T, self.gait))  # fmt: skip
-                if search.add(T, plan, message, pruned=floor is not None and plan is None):
+                plan, message = self._candidate(x, elapsed, origin, guess, T, floor,
+                                                retime(guess, x, T, self.gait))  # fmt: skip
+                if search.add(plan, message, pruned=floor is not None and plan is None):
                     centre = T
 
     def _candidate(self, x: np.ndarray, elapsed: float, origin: np.ndarray, point: LocoPlan,
                    T: np.ndarray, floor: float | None = None,
                    start: LocoPlan | None = None) -> tuple[LocoPlan | None, str]:  # fmt: skip
-        """The MILP of one timing ``T`` linearised at ``start`` (its trust region; without it
-        if it is infeasible, unless a ``floor`` on the objective is imposed: then infeasible
-        means the candidate cannot beat the incumbent)."""
+        """The MILP of one timing ``T`` linearised at ``point`` (within its trust region;
+        without it if that is infeasible, unless a ``floor`` on the objective is imposed: then
+        infeasible means the candidate cannot beat the incumbent), MIP start ``start``
+        (default ``point``)."""
         at = point.signals()
         messages = []
         for trust in dict.fromkeys((self.trust, None if floor is None else self.trust)):
@@ -232,12 +249,8 @@ class Backend:
                 break
         return plan, "; ".join(messages)
 
-    def _score(self, plan: LocoPlan) -> float:
-        """The exact objective: rho_check - the input cost."""
-        return self._scored(plan)[0]
-
     def _scored(self, plan: LocoPlan) -> tuple[float, float]:
-        """(the exact objective, rho_check) of a plan."""
+        """(the exact objective: rho_check - the input cost, rho_check) of a plan."""
         u = plan.u.reshape(-1, N_INPUT)
         rho = self.problem.check(plan)
         return rho - self._cost(u, lambda e: float(np.abs(e).sum())), rho
@@ -313,8 +326,7 @@ class _Search:
         self.n = self.pruned = 0
         self.chosen = 0
 
-    def add(self, T: np.ndarray, plan: LocoPlan | None, message: str,
-            pruned: bool = False) -> bool:  # fmt: skip
+    def add(self, plan: LocoPlan | None, message: str, pruned: bool = False) -> bool:
         """Record a candidate's outcome; whether its plan is the new incumbent."""
         self.messages.append(f"pruned: {message}" if pruned else message)
         self.n += 1
@@ -391,8 +403,9 @@ class Program:
     """The MILP of a :class:`Backend` built once and re-solved with new parameter values.
 
     Parameters: the measured state (knot 0), the trust region's box around the warm start,
-    segment 0's dynamics A(T^0), B(T^0) and pinned swing heights (they depend on T^0 and the
-    time elapsed), the linearised collision constraint and the tangents of the nonlinear
+    each segment's dynamics A(T^j), B(T^j), segment 0's pinned swing heights (they depend on
+    T^0 and the time elapsed), the floor of the objective (only in a program built for the
+    timing search), the linearised collision constraint and the tangents of the nonlinear
     predicates (:func:`linear_predicates`). Big-M and the variables' bounds come from a state
     box ``span`` fixed at the build (the warm start with half of STATE_BOUNDS around it, at
     least STATE_BOUNDS) and the tangents' ranges over it (widened by ``LIN_PAD`` of their
