@@ -100,9 +100,12 @@ LIN_PAD = 1.0
 TIMINGS = ("fixed", "search")
 TIMING = "fixed"
 #: The search's moves of one step's duration (s), and the incumbent's rho_check at which it
-#: stops (None: it tries every candidate).
+#: stops (None: it tries every candidate). Measured on pushes of the ROM grid that ALIP
+#: recovers and the fixed timing does not (docs/locomotion-mpc.md): stopping at 0 (searching
+#: only while the spec is violated) recovered more of them than at 0.5 or never stopping, at
+#: fewer MILPs.
 T_OFFSETS: tuple[float, ...] = (-0.05, 0.05)
-TIMING_STOP: float | None = None
+TIMING_STOP: float | None = 0.0
 
 #: The objective's floor when none is imposed (a finite number: a Parameter's value).
 FREE = 1e6
