@@ -10,7 +10,7 @@ import pytest
 from stlc.core import NUMPY_FUNCTIONS, Apply, Num, Pred, Signal, eval_expr
 from stlc.formula import Formula
 from stlc.loco.mpc import StlMpc, first_step_bounds, retime
-from stlc.loco.mpc_mip import linear_predicates
+from stlc.loco.mpc_mip import _Data, linear_predicates
 from stlc.loco.rom import NominalGait, Stance, swing_profile
 from tests.strategies import SIGNALS
 from tests.test_loco_mpc import _assert_rom_plan, _rho_by_hand
@@ -160,14 +160,16 @@ def test_a_floor_above_the_optimum_prunes_the_candidate():
     mpc = StlMpc(backend="mip", spec="mpc", options={"timing": "search"})
     x, elapsed = _pushed_state(mpc.gait)
     origin = np.zeros(3)
-    guess = mpc.alip_guess(x, Stance.LEFT, elapsed, origin,
-                           first_step_bounds(elapsed, mpc.gait, mpc.T_bounds))  # fmt: skip
+    bounds0 = first_step_bounds(elapsed, mpc.gait, mpc.T_bounds)
+    guess = mpc.alip_guess(x, Stance.LEFT, elapsed, origin, bounds0)
     backend = mpc._backend("mpc", Stance.LEFT)
-    free, _ = backend._candidate(x, elapsed, origin, guess, guess.T)
+    backend.solve(x, elapsed, origin, guess, bounds0, False)  # builds the program
+    data = _Data(x, elapsed, origin, guess, guess.signals())
+    free, _ = backend._candidate(data, guess.T)
     optimum = float(backend.program.problem.value)
     assert free is not None and free.rho is not None
     for floor, solved in ((optimum + 1e-3, False), (optimum - 1e-3, True)):
-        out, message = backend._candidate(x, elapsed, origin, guess, guess.T, floor)
+        out, message = backend._candidate(data, guess.T, floor)
         assert (out is not None) == solved, message
         if solved:
             assert float(backend.program.problem.value) == pytest.approx(optimum, abs=1e-5)

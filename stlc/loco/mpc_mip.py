@@ -180,18 +180,24 @@ class Backend:
         continuing: bool,
     ) -> Result:
         """Solve the MILPs of the timing candidates; keep the best plan by exact objective."""
-        self.timings = {}
+        tic = time.perf_counter()
+        data = _Data(x, elapsed, origin, guess, guess.signals())
+        ref = guess.x.reshape(self.knots.n_knots, N_STATE)
+        if self.program is None or not self.program.holds(x, ref, origin, data.at):
+            self.program = Program(self, x, ref, origin, data.at)
+            self.builds += 1
+        self.timings = {"build": time.perf_counter() - tic}
         kept, kept_rho = self._scored(guess)
         if not self._collision_free(guess):
             kept = -np.inf
         search = _Search(self._scored, kept, kept_rho)
         if self.search:
-            self._search(search, x, elapsed, origin, guess, bounds0)
+            self._search(search, data, bounds0)
         else:
             base = float(np.clip(guess.T[0], *bounds0))
             for T0 in sorted({base, *(float(np.clip(base + d, *bounds0)) for d in self.offsets)}):
                 T = np.array([T0] + [self.T_full] * (self.S - 1))
-                search.add(*self._candidate(x, elapsed, origin, guess, T))
+                search.add(*self._candidate(data, T))
         message = "; ".join(search.messages)
         if search.plan is None:
             return Result(None, message)
@@ -205,8 +211,7 @@ class Backend:
             message += f"; timing T = {_durations(plan.T)} ({search.summary()})"
         return Result(dataclasses.replace(plan, message=message), message)
 
-    def _search(self, search: _Search, x: np.ndarray, elapsed: float, origin: np.ndarray,
-                guess: LocoPlan, bounds0: tuple[float, float]) -> None:  # fmt: skip
+    def _search(self, search: _Search, data: _Data, bounds0: tuple[float, float]) -> None:
         """The timing search (module docstring): the warm start's durations (as the fixed
         timing: no bound), then, until the incumbent reaches ``timing_stop``, a coordinate
         search (each step's duration in turn moved by each of ``T_offsets`` from the best
@@ -214,9 +219,10 @@ class Backend:
         (:func:`stlc.loco.mpc.retime`) and bounded by the incumbent's exact objective."""
         lo = np.array([bounds0[0], *[self.problem.T_bounds[0]] * (self.S - 1)])
         hi = np.array([bounds0[1], *[self.problem.T_bounds[1]] * (self.S - 1)])
+        guess = data.guess
         T = np.clip(guess.T, lo, hi)
-        start = guess if np.array_equal(T, guess.T) else retime(guess, x, T, self.gait)
-        search.add(*self._candidate(x, elapsed, origin, guess, T, start=start))
+        start = guess if np.array_equal(T, guess.T) else retime(guess, data.x, T, self.gait)
+        search.add(*self._candidate(data, T, start=start))
         centre, seen = T, [T]
         for j in range(self.S):
             if search.stop(self.stop_at):
@@ -228,23 +234,21 @@ class Backend:
                     continue
                 seen.append(T)
                 floor = search.bound()
-                plan, message = self._candidate(x, elapsed, origin, guess, T, floor,
-                                                retime(guess, x, T, self.gait))  # fmt: skip
+                plan, message = self._candidate(data, T, floor, retime(guess, data.x, T,
+                                                                       self.gait))  # fmt: skip
                 if search.add(plan, message, pruned=floor is not None and plan is None):
                     centre = T
 
-    def _candidate(self, x: np.ndarray, elapsed: float, origin: np.ndarray, point: LocoPlan,
-                   T: np.ndarray, floor: float | None = None,
+    def _candidate(self, data: _Data, T: np.ndarray, floor: float | None = None,
                    start: LocoPlan | None = None) -> tuple[LocoPlan | None, str]:  # fmt: skip
-        """The MILP of one timing ``T`` linearised at ``point`` (within its trust region;
+        """The MILP of one timing ``T`` linearised at the warm start (within its trust region;
         without it if that is infeasible, unless a ``floor`` on the objective is imposed: then
         infeasible means the candidate cannot beat the incumbent), MIP start ``start``
-        (default ``point``)."""
-        at = point.signals()
+        (default the warm start)."""
         messages = []
         for trust in dict.fromkeys((self.trust, None if floor is None else self.trust)):
-            plan, message = self._milp(x, elapsed, origin, at, point, T, trust, floor,
-                                       point if start is None else start)  # fmt: skip
+            plan, message = self._milp(data, T, trust, floor,
+                                       data.guess if start is None else start)  # fmt: skip
             note = "" if trust else " (no trust region)"
             label = _durations(T) if self.search else f"T0 = {T[0]:.3f}"
             messages.append(f"{label}{note}: {message}")
@@ -266,30 +270,16 @@ class Backend:
         diff = np.kron(np.eye(S), step)
         return self.problem.w * (abs_sum(U) + abs_sum(diff @ U[:, :2]))
 
-    def _milp(
-        self,
-        x: np.ndarray,
-        elapsed: float,
-        origin: np.ndarray,
-        at: dict,
-        point: LocoPlan,
-        T: np.ndarray,
-        trust: tuple[float, float] | None,
-        floor: float | None,
-        mip_start: LocoPlan,
-    ) -> tuple[LocoPlan | None, str]:
-        start = time.perf_counter()
-        ref = point.x.reshape(self.knots.n_knots, N_STATE)
+    def _milp(self, data: _Data, T: np.ndarray, trust: tuple[float, float] | None,
+              floor: float | None, mip_start: LocoPlan) -> tuple[LocoPlan | None, str]:  # fmt: skip
+        """One MILP of the solve's program (:meth:`solve` built or checked it)."""
         program = self.program
-        if program is None or not program.holds(x, ref, origin, at):
-            program = self.program = Program(self, x, ref, origin, at)
-            self.builds += 1
-        built = time.perf_counter()
-        program.set(x, ref, origin, at, elapsed, T, trust, floor)
+        assert program is not None
+        ref = data.guess.x.reshape(self.knots.n_knots, N_STATE)
+        program.set(data.x, ref, data.origin, data.at, data.elapsed, T, trust, floor)
         out = run(program.problem, self.solver, self.time_limit,
                   solver_options=self.solver_options, start=program.start(mip_start))  # fmt: skip
-        for key, value in (("build", built - start), ("compile", out.compile_time),
-                           ("solve", out.solve_time)):  # fmt: skip
+        for key, value in (("compile", out.compile_time), ("solve", out.solve_time)):
             self.timings[key] = self.timings.get(key, 0.0) + value
         message = f"{out.message} ({program.enc.n_binary} binaries)"
         X, U = program.X, program.U
@@ -304,7 +294,7 @@ class Backend:
             status=out.status,
             message=message,
             rho=float(program.enc.rho.value),
-            origin=origin,
+            origin=data.origin,
         )
         return plan, message
 
@@ -314,6 +304,17 @@ class Backend:
         if collision is None:
             return True
         return bool(np.all(collision_values(collision, plan) >= self.problem.eps - 1e-6))
+
+class _Data(NamedTuple):
+    """One solve's data: the measured state, the time elapsed, segment 0's stance foot (world),
+    the warm start (the linearisation point) and its signals."""
+
+    x: np.ndarray
+    elapsed: float
+    origin: np.ndarray
+    guess: LocoPlan
+    at: dict
+
 
 class _Search:
     """The incumbent of one solve's timing candidates: the best plan by exact objective
