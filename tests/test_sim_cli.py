@@ -48,9 +48,15 @@ def test_sweep_options_are_usage_errors(tmp_path, capsys):
         assert "error: argument" in capsys.readouterr().err
     assert main(["sim", "--sweep", "--speed", "0.3", "--out", str(tmp_path)]) == 2
     assert "--sweep needs --latency SECONDS" in capsys.readouterr().err
-    for flag in (["--forces", "80"], ["--workers", "2"], ["--dask"], ["--walk-in"]):
+    for flag in (["--forces", "80"], ["--workers", "2"], ["--dask"], ["--walk-in"],
+                 ["--random", "4"]):
         assert main(["sim", *flag, "--out", str(tmp_path)]) == 2
         assert f"{flag[0]} only apply to --sweep" in capsys.readouterr().err
+    sweep = ["sim", "--sweep", "--speed", "0.3", "--latency", "0", "--out", str(tmp_path)]
+    assert main([*sweep, "--random", "4", "--phases", "0.5"]) == 2
+    assert "--random replaces the grid" in capsys.readouterr().err
+    assert main([*sweep, "--seed", "3"]) == 2
+    assert "--seed is the seed of --random" in capsys.readouterr().err
     assert not list(tmp_path.iterdir())  # nothing ran
 
 

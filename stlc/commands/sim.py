@@ -2,10 +2,11 @@
 
 One episode (``--duration``, ``--speed``, optional ``--push F@DEG:PHASE``) writes its log, step
 table, summary and plots into ``--out``; ``--sweep`` instead runs the paper's push grid (forces x
-directions at the given phases) through :mod:`stlc.sweep` into ``sweep.csv`` (resumable; each
-pushed episode starts from a snapshot of the walk, ``--walk-in`` to walk every time) on
-``--workers`` local processes or Dask (``--dask``, ``--scheduler``), and writes the report
-(``sweep.png``, ``sweep.md``) of ``stlc report``.
+directions at the given phases, or ``--random N`` pushes drawn with ``--seed``) through
+:mod:`stlc.sweep` into ``sweep.csv`` (resumable; each pushed episode starts from a snapshot of
+the walk, ``--walk-in`` to walk every time) on ``--workers`` local processes or Dask
+(``--dask``, ``--scheduler``), and writes the report (``sweep.png``, ``sweep.md``) of
+``stlc report``.
 Exit status: 0 if the robot walked (or recovered) or the sweep ran, 1 if it fell or did not
 recover; 2 for a usage error.
 """
@@ -91,6 +92,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help=f"sweep directions, degrees (default: {_DIRECTIONS})")  # fmt: skip
     p.add_argument("--phases", type=_floats, metavar="LIST",
                    help=f"sweep phases of the left-stance step (default: {_PHASES})")  # fmt: skip
+    p.add_argument("--random", type=positive_int, metavar="N",
+                   help="sweep N pushes drawn at random instead of the grid (100-350 N, any "
+                        "direction, phases 0-0.8; the off-grid check)")  # fmt: skip
+    p.add_argument("--seed", type=natural_int, default=None, metavar="S",
+                   help="seed of --random (default 0)")  # fmt: skip
     p.add_argument("--workers", type=positive_int, metavar="N",
                    help="worker processes for --sweep (default: the core count)")  # fmt: skip
     p.add_argument("--dask", action="store_true",
@@ -110,8 +116,9 @@ def _usage(message: str) -> int:
 
 def run(args: argparse.Namespace) -> int:
     if not args.sweep:
-        given = [f"--{n.replace('_', '-')}" for n in ("forces", "directions", "phases", "workers",
-                 "dask", "scheduler", "walk_in") if getattr(args, n) not in (None, False)]
+        given = [f"--{n.replace('_', '-')}" for n in ("forces", "directions", "phases", "random",
+                 "seed", "workers", "dask", "scheduler", "walk_in")
+                 if getattr(args, n) not in (None, False)]  # fmt: skip
         if given:
             return _usage(f"{', '.join(given)} only apply to --sweep")
     else:
@@ -119,6 +126,10 @@ def run(args: argparse.Namespace) -> int:
                  (None, False)]  # fmt: skip
         if given:
             return _usage(f"{', '.join(given)}: one episode only, not a --sweep")
+    if args.random is not None and (args.forces or args.directions or args.phases):
+        return _usage("--random replaces the grid: give it or --forces/--directions/--phases")
+    if args.seed is not None and args.random is None:
+        return _usage("--seed is the seed of --random")
     if args.push is not None and not args.push.strip():
         return _usage("--push: expected F@DEG:PHASE, e.g. 100@270:0.5, got an empty string")
     # offscreen rendering for the snapshots: EGL unless the user chose a GL backend
@@ -171,14 +182,18 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _sweep(args: argparse.Namespace, base) -> int:
-    from stlc.loco.push import PushGrid
+    from stlc.loco.push import PushGrid, random_pushes
     from stlc.sweep import report
     from stlc.sweep.executors import default_workers, make_executor
     from stlc.sweep.mujoco import specs
     from stlc.sweep.runner import run_sweep
 
-    pushes = PushGrid(args.forces or _floats(_FORCES), args.directions or _floats(_DIRECTIONS),
-                      args.phases or _floats(_PHASES))  # fmt: skip
+    if args.random is not None:
+        pushes = random_pushes(args.random, args.seed or 0)
+    else:
+        pushes = PushGrid(args.forces or _floats(_FORCES),
+                          args.directions or _floats(_DIRECTIONS),
+                          args.phases or _floats(_PHASES))  # fmt: skip
     grid = specs(base, pushes)  # checks the settings before anything runs
     path = os.path.join(args.out, "sweep.csv")
     executor = make_executor(args.workers or default_workers(), args.dask, args.scheduler)
@@ -188,6 +203,8 @@ def _sweep(args: argparse.Namespace, base) -> int:
         executor.close()
     title = f"MuJoCo {args.controller}: largest recovered push (N)"
     png, md = report.write(summary.rows, args.out, stem="sweep", title=title)
+    print(report.counts_table(summary.rows))
+    print()
     print(report.max_force_table(summary.rows))
     print(summary.line())
     print(f"wrote {path}, {png.name} and {md.name}")
