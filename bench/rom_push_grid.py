@@ -60,8 +60,9 @@ def main() -> int:
     finally:
         executor.close()
     print(report.counts_table(summary.rows))
-    print()
-    print(report.max_force_table(summary.rows))
+    if report.is_grid(summary.rows):
+        print()
+        print(report.max_force_table(summary.rows))
     png, md = report.write(summary.rows, args.out, stem="rom_push_grid")
     print(summary.line())
     print(f"wrote {path}, {png} and {md}")

@@ -204,6 +204,20 @@ def test_report_of_the_committed_rom_grid(tmp_path):
     assert "## Solve times" in text and png.stat().st_size > 30_000
 
 
+def test_report_of_random_pushes_is_a_scatter_without_a_force_table(tmp_path):
+    """Pushes off the grid (the committed ROM random run): no direction has two forces, so
+    there is no largest recovered force; the counts stay, the plot is one scatter panel per
+    controller."""
+    rows = read_table(REPO / "docs/figures/rom_random/rom_push_grid.csv")
+    assert not report.is_grid(rows) and report.is_grid(
+        read_table(REPO / "docs/figures/rom_push_mpc.csv"))
+    png, md = report.write(rows, tmp_path)
+    text = md.read_text()
+    recovered = sum(r["recovered"] == "1" for r in rows if r["controller"] == "alip")
+    assert f"| alip | 40 | {recovered} | 1.00 |" in text
+    assert "Largest recovered force" not in text and png.stat().st_size > 30_000
+
+
 def _run_bench(out, *args, **kw):
     cmd = [sys.executable, str(REPO / "bench/rom_push_grid.py"), "--planner", "alip",
            "--out", str(out), *args]

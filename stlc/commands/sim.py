@@ -204,8 +204,9 @@ def _sweep(args: argparse.Namespace, base) -> int:
     title = f"MuJoCo {args.controller}: largest recovered push (N)"
     png, md = report.write(summary.rows, args.out, stem="sweep", title=title)
     print(report.counts_table(summary.rows))
-    print()
-    print(report.max_force_table(summary.rows))
+    if report.is_grid(summary.rows):
+        print()
+        print(report.max_force_table(summary.rows))
     print(summary.line())
     print(f"wrote {path}, {png.name} and {md.name}")
     return 0

@@ -62,6 +62,37 @@ def plot_push_grid(rows: Iterable[dict[str, str]], png_path: str | Path, title: 
     return _save(fig, png_path)
 
 
+def plot_push_scatter(rows: Iterable[dict[str, str]], png_path: str | Path,
+                      title: str = "") -> Path:  # fmt: skip
+    """Pushes off a grid: each push at (direction, force), recovered a dot, not recovered a
+    cross, one panel per planner, the phase in [0, 1) as the colour (orientation as in
+    :func:`plot_push_grid`)."""
+    plt = _pyplot()
+    rows = list(rows)
+    planners = sorted({r["planner"] for r in rows})
+    top = max(float(r["force"]) for r in rows)
+    fig, axes = plt.subplots(1, len(planners), subplot_kw={"projection": "polar"},
+                             figsize=(4.2 * len(planners), 4.6), squeeze=False)
+    for ax, name in zip(axes[0], planners, strict=True):
+        ax.set_theta_zero_location("N")
+        ax.set_theta_direction(1)
+        mine = [r for r in rows if r["planner"] == name]
+        for ok, marker in ((True, "o"), (False, "x")):
+            sel = [r for r in mine if (r["recovered"] == "1") is ok]
+            if not sel:
+                continue
+            theta = np.radians([float(r["direction"]) for r in sel])
+            force = [float(r["force"]) for r in sel]
+            phase = [float(r["phase"]) for r in sel]
+            ax.scatter(theta, force, c=phase, cmap="viridis", vmin=0, vmax=1, s=28,
+                       marker=marker, label="recovered" if ok else "not recovered")
+        ax.set_ylim(0, top)
+        ax.set_title(f"{name}: {sum(r['recovered'] == '1' for r in mine)} of {len(mine)}")
+    axes[0][0].legend(loc="lower left", bbox_to_anchor=(-0.15, -0.15))
+    fig.suptitle(title or "pushes (N, 0.1 s) during left stance; colour: phase")
+    return _save(fig, png_path)
+
+
 def plot_episode(ep: Episode, png_path: str | Path) -> Path:
     """Top view of an episode (CoM path, footholds by leg, the push) and the lateral and
     sagittal phase portraits in the stance frame with the keyframes marked."""

@@ -7,6 +7,10 @@ added when it holds more than one (``recover_by``). The largest recovered force 
 and phase is the paper's "maximum allowable force": the largest F such that every grid force up
 to F recovered (:func:`stlc.loco.romsim.max_recovered`; 0 when the smallest fails).
 
+Pushes not on a grid (``--random``: one force per direction and phase, so no "largest
+recovered force") are drawn as one polar scatter per controller instead (recovered filled),
+and the force table is left out.
+
 Solve times, where the rows have them: the median over the episodes of each episode's median
 solve, the 90th percentile of the episodes' 90th percentiles, the largest solve, and the mean
 (total time over total solves).
@@ -43,12 +47,25 @@ def by_label(rows: Sequence[dict[str, str]]) -> dict[str, list[dict[str, str]]]:
     return dict(sorted(groups.items()))
 
 
+def is_grid(rows: Sequence[dict[str, str]]) -> bool:
+    """Whether the pushes of every controller form a grid (each direction and phase with more
+    than one force), so that a largest recovered force means something."""
+    for group in by_label(rows).values():
+        cells: dict[tuple[str, str], set[str]] = {}
+        for r in group:
+            cells.setdefault((r["phase"], r["direction"]), set()).add(r["force"])
+        if min(len(forces) for forces in cells.values()) < 2:
+            return False
+    return True
+
+
 def plot(rows: Sequence[dict[str, str]], png: str | Path, title: str = "") -> Path:
-    """The polar plot (Fig. 6 style): one panel per phase, every controller overlaid."""
-    from stlc.loco.plots import plot_push_grid
+    """The polar plot: for a grid, Fig. 6's (one panel per phase, every controller overlaid),
+    else every push as a point (one panel per controller)."""
+    from stlc.loco.plots import plot_push_grid, plot_push_scatter
 
     curves = [{**r, "planner": label} for label, r in zip(labels(rows), rows, strict=True)]
-    return plot_push_grid(curves, png, title)
+    return (plot_push_grid if is_grid(rows) else plot_push_scatter)(curves, png, title)
 
 
 def max_force_table(rows: Sequence[dict[str, str]]) -> str:
@@ -109,11 +126,12 @@ def solve_table(rows: Sequence[dict[str, str]]) -> str | None:
 
 def markdown(rows: Sequence[dict[str, str]], title: str = "Push recovery") -> str:
     """The whole report as Markdown."""
-    parts = [f"# {title}", "", "## Recovered pushes", "", counts_table(rows), "",
-             "## Largest recovered force (N)", "",
-             "Per direction (deg, counter-clockwise from forward; 90 = the robot's left) and "
-             "phase of the left-stance step: the largest F such that every grid force up to F "
-             "recovered.", "", max_force_table(rows)]  # fmt: skip
+    parts = [f"# {title}", "", "## Recovered pushes", "", counts_table(rows)]
+    if is_grid(rows):
+        parts += ["", "## Largest recovered force (N)", "",
+                  "Per direction (deg, counter-clockwise from forward; 90 = the robot's left) "
+                  "and phase of the left-stance step: the largest F such that every grid force "
+                  "up to F recovered.", "", max_force_table(rows)]  # fmt: skip
     solves = solve_table(rows)
     if solves is not None:
         parts += ["", "## Solve times", "", "Medians are over the episodes' median solves, "
