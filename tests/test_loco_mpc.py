@@ -94,38 +94,6 @@ def test_plan_from_the_nominal_keyframe_satisfies_the_spec(backend, smooth):
         assert plan.rho < plan.rho_check
 
 
-def _lipm_by_hand(x, t, w):
-    """The CoM of x after t of LIPM about its stance foot (cosh/sinh written out here)."""
-    out = np.array(x, dtype=float)
-    for p, v in ((0, 3), (1, 4)):
-        out[p] = x[p] * np.cosh(w * t) + x[v] / w * np.sinh(w * t)
-        out[v] = x[p] * w * np.sinh(w * t) + x[v] * np.cosh(w * t)
-    return out
-
-
-@pytest.mark.parametrize("backend", ["smooth", "mip"])
-def test_a_double_support_joins_the_steps_after_the_old_foot_s_flow(backend):
-    """With GaitParams.double_support = d, each step begins where the CoM is d after the
-    touchdown under the old stance foot, in the new foot's frame; a state measured within the
-    double support is first carried to its end."""
-    gait = GaitParams(double_support=0.02)
-    mpc = StlMpc(backend=backend, gait=gait)
-    x0 = NominalGait.of(gait).keyframe(Stance.LEFT)
-    plan = mpc.solve(x0, Stance.LEFT, GAIT.T_nom / 2)
-    assert plan.status in ("optimal", "feasible"), plan.message
-    for j in range(1, plan.n_segments):
-        before = plan.x[j - 1, K]
-        after = _lipm_by_hand(before, 0.02, gait.omega)
-        expect = np.concatenate([after[:3] - before[6:], after[3:6], -before[6:]])
-        np.testing.assert_allclose(plan.x[j, 0], expect, atol=1e-6)
-        assert np.linalg.norm(plan.x[j, 0, 3:5] - before[3:5]) > 1e-3  # it moved the CoM
-    x1 = reset(NominalGait.of(gait).state(Stance.RIGHT, GAIT.T_nom))  # just touched down
-    carried = mpc.after_double_support(x1, 0.005)
-    old = _lipm_by_hand(reset(x1), 0.015, gait.omega)
-    np.testing.assert_allclose(carried, reset(old), atol=1e-12)
-    assert mpc.after_double_support(x1, 0.02) is x1
-
-
 def test_smooth_mpc_walks_periodically_on_the_rom(smooth):
     """Acceptance 2: repeated re-solves in the closed ROM loop settle on a period-2 gait."""
     plans = []

@@ -17,7 +17,6 @@ from stlc.loco.rom import (
     reset,
     switch,
     taylor_step,
-    touchdown,
 )
 
 GAIT = GaitParams()
@@ -109,29 +108,6 @@ def test_reset_map_round_trip_and_world_positions():
     np.testing.assert_allclose(new_foot + x_new[:, 6:9], foot)  # old stance foot now swings
     np.testing.assert_array_equal(x_new[:, 3:6], x[:, 3:6])
     assert switch(x[0], Stance.RIGHT)[1] is Stance.LEFT
-
-
-def test_touchdown_is_the_reset_after_the_double_support():
-    """touchdown(x) = reset(x) without a double support; with one, the CoM first integrates
-    the LIPM about the old foot (solve_ivp), the same in numpy, as a matrix and in CasADi."""
-    rng = np.random.default_rng(8)
-    x = rng.normal(0, 0.2, 9)
-    np.testing.assert_array_equal(touchdown(x, GaitParams()), reset(x))
-    gait = GaitParams(double_support=0.03)
-    w2 = gait.omega**2
-    sol = solve_ivp(lambda t, z: [z[2], z[3], w2 * z[0], w2 * z[1]], (0, 0.03),
-                    [x[0], x[1], x[3], x[4]], rtol=1e-11, atol=1e-12)
-    px, py, vx, vy = sol.y[:, -1]
-    expect = reset(np.array([px, py, x[2] + 0.03 * x[5], vx, vy, x[5], *x[6:]]))
-    np.testing.assert_allclose(touchdown(x, gait), expect, atol=1e-9)
-    M = touchdown(np.eye(9), gait).T
-    np.testing.assert_allclose(M @ x, expect, atol=1e-9)
-    X = ca.SX.sym("x", 9)
-    f = ca.Function("td", [X], [touchdown(X, gait)])
-    np.testing.assert_allclose(f(x).full().ravel(), expect, atol=1e-9)
-    for bad in (-0.01, 0.2):
-        with pytest.raises(DataError, match="double_support"):
-            GaitParams(double_support=bad)
 
 
 def test_nominal_gait_is_periodic_through_the_reset_map():

@@ -5,7 +5,7 @@ plan layout of :mod:`stlc.loco.plan`) it solves::
 
     min_{X, U, T}  w sum_i ||u_i||^2 - rho(phi, y)                              (4)
     s.t.  x^j_{k+1} = taylor_step(x^j_k, u^j_k, T^j)      within each segment    (5)
-          x^{j+1}_0 = touchdown(x^j_K)                    at each touchdown      (6)
+          x^{j+1}_0 = reset(x^j_K)                        at each touchdown      (6)
           g(x_i) >= eps                     every knot but the measured one (optional)  (7)
           T_min <= T^j <= T_max  (T^0: the remainder, see :func:`first_step_bounds`)  (8)
           x^0_0 = measured state;  p_sw,z = 0 at every touchdown (the guard)     (9)
@@ -53,16 +53,7 @@ from stlc.loco.alip import RomAlipPlanner
 from stlc.loco.mpc_problem import MpcBackend, MpcProblem
 from stlc.loco.plan import LocoPlan
 from stlc.loco.riemannian import Margins, RiemannianBox
-from stlc.loco.rom import (
-    N_INPUT,
-    N_STATE,
-    GaitParams,
-    Stance,
-    discrete_matrices,
-    flow,
-    reset,
-    touchdown,
-)
+from stlc.loco.rom import N_STATE, GaitParams, Stance, discrete_matrices, reset
 from stlc.loco.specs import DEFAULT_SPECS, REACH_MARGIN, STONE_SPECS, bind_spec
 from stlc.loco.stones import Stones
 
@@ -99,7 +90,7 @@ def rollout(x: np.ndarray, u: np.ndarray, T: np.ndarray, gait: GaitParams) -> np
     xs = np.empty((S, K + 1, N_STATE))
     for j in range(S):
         A, B = discrete_matrices(float(T[j]), gait)
-        xs[j, 0] = x if j == 0 else touchdown(xs[j - 1, K], gait)
+        xs[j, 0] = x if j == 0 else reset(xs[j - 1, K])
         for k in range(K):
             xs[j, k + 1] = A @ xs[j, k] + B @ u[j, k]
     return xs
@@ -285,7 +276,6 @@ class StlMpc:
             raise DataError(f"StlMpc.solve: the state must be {N_STATE} finite numbers, got {x}")
         if not (math.isfinite(elapsed) and elapsed >= 0):
             raise DataError(f"StlMpc.solve: elapsed must be a time >= 0, got {elapsed}")
-        x = self.after_double_support(x, elapsed)
         origin = np.zeros(3) if foot is None else np.asarray(foot, dtype=float).reshape(-1)
         if origin.size == 2:
             origin = np.append(origin, 0.0)
@@ -344,15 +334,6 @@ class StlMpc:
         self._prev = chosen
         return chosen
 
-    def after_double_support(self, x: np.ndarray, elapsed: float) -> np.ndarray:
-        """The state the plan starts from: ``x`` itself, or within the gait's double support
-        (``elapsed`` < ``GaitParams.double_support``) the state at its end, the CoM still
-        following the old stance foot until then (the model of :func:`~stlc.loco.rom.touchdown`)."""
-        rest = self.gait.double_support - elapsed
-        if rest <= 0:
-            return x
-        return reset(flow(reset(x), np.zeros(N_INPUT), rest, self.gait))
-
     def prepare(self) -> None:
         """Build every problem now (one per spec and stance leg), so that no solve pays for a
         build: a closed loop with planning latency calls this before it starts."""
@@ -404,7 +385,7 @@ class StlMpc:
         )
         first = RomAlipPlanner(alip_gait, n_steps=0).solve(x, stance, elapsed)
         rest = RomAlipPlanner(dataclasses.replace(g, T_nom=T_nom), n_steps=self.N - 1).solve(
-            touchdown(first.x[0, -1], g), stance.other, 0.0
+            reset(first.x[0, -1]), stance.other, 0.0
         )
         # the exact flow's states (a Taylor rollout of the ALIP footholds would drift away from
         # the gait within a few steps: the LIPM is unstable); eq. 5 holds to about a millimetre

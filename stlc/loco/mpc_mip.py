@@ -53,7 +53,7 @@ from stlc.core import Expr, Node, Num, Pred, Signal, affine_form, formula_signal
 from stlc.errors import DataError
 from stlc.loco.mpc_problem import MpcProblem, Result
 from stlc.loco.plan import LocoPlan
-from stlc.loco.rom import N_INPUT, N_STATE, Y_NAMES, discrete_matrices, mirror, touchdown
+from stlc.loco.rom import N_INPUT, N_STATE, Y_NAMES, discrete_matrices, mirror, reset
 from stlc.loco.transcription import CollisionLinearisation
 from stlc.synth.mip import AUTO
 from stlc.synth.mip_solvers import SOLVERS, run
@@ -106,7 +106,7 @@ class Backend:
         self.solver_options = dict(options.get("solver_options", {}))
         self.trust = options.get("trust", TRUST)
         self.T_full = float(np.clip(problem.gait.T_nom, *problem.T_bounds))
-        self.R = touchdown(np.eye(N_STATE), problem.gait).T  # touchdown(x) = R x
+        self.R = reset(np.eye(N_STATE)).T  # reset(x) = R x
         self.linear, self.lins = linear_predicates(problem.formula.node)
         self.program: Program | None = None
         self.builds = 0

@@ -47,7 +47,7 @@ from stlc.backends.smooth import compile_smooth_lifted
 from stlc.errors import DataError
 from stlc.loco.mpc_problem import MpcProblem, Result
 from stlc.loco.plan import LocoPlan
-from stlc.loco.rom import N_INPUT, N_STATE, mirror, taylor_step, touchdown
+from stlc.loco.rom import N_INPUT, N_STATE, mirror, reset, taylor_step
 from stlc.loco.transcription import CollisionLinearisation
 from stlc.synth import ipopt
 
@@ -114,7 +114,7 @@ class Backend:
         eq = [xk(0, 0) - x0]
         for j in range(S):
             if j > 0:
-                eq.append(xk(j, 0) - touchdown(xk(j - 1, K), g))
+                eq.append(xk(j, 0) - reset(xk(j - 1, K)))
             for k in range(K):
                 eq.append(xk(j, k + 1) - taylor_step(xk(j, k), uk(j, k), T[j], g))
             for k in knots.pinned:

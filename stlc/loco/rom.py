@@ -25,11 +25,9 @@ T may be a CasADi symbol (the smooth MPC's step durations are decision variables
 
 Touchdown (guard p_sw,z = terrain height, i.e. 0 relative to the stance foot on flat ground)
 applies the reset map (eq. 2, :func:`reset`): p_com+ = p_com- - p_sw-, v+ = v-, p_sw+ = -p_sw-,
-and the stance leg flips (:func:`switch`). The planners join their steps with
-:func:`touchdown`, the reset map after an optional double support
-(``GaitParams.double_support``). :func:`mirror` is the lateral frame flip y -> -y: it maps a
-right-stance state onto the equivalent left-stance one; the flow, the Taylor step and the reset
-map commute with it.
+and the stance leg flips (:func:`switch`). :func:`mirror` is the lateral frame flip y -> -y: it
+maps a right-stance state onto the equivalent left-stance one; the flow, the Taylor step and the
+reset map commute with it.
 
 All robot and gait constants live in :class:`GaitParams`; every locomotion module reads them
 from there.
@@ -104,10 +102,6 @@ class GaitParams:
     leg_length_max: float = 0.98
     """Longest virtual leg, hip to foot (m): the top of Cassie's IK range (locomotion.md sec. 7).
     The ROM puts the hips at the CoM, so the horizontal reach is sqrt(l_max^2 - h^2)."""
-    double_support: float = 0.0
-    """Effective length of the double support (s): after touchdown the CoM keeps following the
-    old stance foot's LIPM this long before the new foot takes over (:func:`touchdown`). 0 in
-    the ideal ROM (an instant switch); the MuJoCo loop measures its own (stlc.sim.planners)."""
     min_foot_separation: float = 0.1
     """Lateral gap the ALIP clamp keeps between the feet (m): its swing foot never crosses the
     stance foot (the baseline has no collision model). Chosen."""
@@ -116,9 +110,6 @@ class GaitParams:
         for name in ("g", "h", "mass", "T_nom", "T_min", "T_max", "leg_length_max"):
             if not getattr(self, name) > 0:
                 raise DataError(f"GaitParams.{name} must be positive, got {getattr(self, name)}")
-        if not 0 <= self.double_support < self.T_min:
-            raise DataError(f"GaitParams.double_support must lie in [0, T_min), got "
-                            f"{self.double_support}")
         if not self.T_min <= self.T_nom <= self.T_max:
             raise DataError(
                 f"GaitParams: need T_min <= T_nom <= T_max, got {self.T_min}, {self.T_nom}, "
@@ -209,16 +200,6 @@ def reset(x: Any) -> Any:
     """
     px, py, pz, vx, vy, vz, sx, sy, sz = components(x, N_STATE)
     return stack([px - sx, py - sy, pz - sz, vx, vy, vz, -sx, -sy, -sz])
-
-
-def touchdown(x: Any, gait: GaitParams) -> Any:
-    """The planners' touchdown map: the CoM follows the old stance foot for
-    ``gait.double_support`` (the swing foot, now on the ground, at rest), then the reset map.
-    Linear in x (numpy, CasADi; ``touchdown(np.eye(9), gait).T`` is its matrix); the reset map
-    itself when the double support is 0."""
-    if gait.double_support == 0:
-        return reset(x)
-    return reset(flow(x, np.zeros(N_INPUT), gait.double_support, gait))
 
 
 def switch(x: Any, stance: Stance) -> tuple[Any, Stance]:
