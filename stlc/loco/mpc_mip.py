@@ -167,7 +167,8 @@ class Backend:
         self.program: Program | None = None
         self.builds = 0
         #: Seconds of the last solve's MILPs: building the program (0 when it was re-used),
-        #: cvxpy's application of the parameters (get_problem_data), the solver.
+        #: cvxpy's application of the parameters (get_problem_data), the solver; and their
+        #: number ("milps").
         self.timings: dict[str, float] = {}
 
     def solve(
@@ -279,7 +280,8 @@ class Backend:
         program.set(data.x, ref, data.origin, data.at, data.elapsed, T, trust, floor)
         out = run(program.problem, self.solver, self.time_limit,
                   solver_options=self.solver_options, start=program.start(mip_start))  # fmt: skip
-        for key, value in (("compile", out.compile_time), ("solve", out.solve_time)):
+        for key, value in (("compile", out.compile_time), ("solve", out.solve_time),
+                           ("milps", 1)):  # fmt: skip
             self.timings[key] = self.timings.get(key, 0.0) + value
         message = f"{out.message} ({program.enc.n_binary} binaries)"
         X, U = program.X, program.U
