@@ -339,3 +339,12 @@ def test_the_rom_stl_mpc_option_collision_loads_the_shipped_mlps():
     with_mlps = ROM_PLANNERS["smooth-mpc"](collision=True)
     np.testing.assert_allclose(with_mlps.collision(x), CollisionModel.load()(x))
     assert ROM_PLANNERS["mip-mpc"]().collision is None
+
+
+def test_the_rom_mip_planners_differ_in_their_timing():
+    from stlc.loco.rom import Stance
+    from stlc.sweep.rom import ROM_PLANNERS
+
+    fixed, search = ROM_PLANNERS["mip-mpc"](), ROM_PLANNERS["mip-mpc-search"]()
+    assert not fixed._backend("mpc", Stance.LEFT).search
+    assert search._backend("mpc", Stance.LEFT).search
