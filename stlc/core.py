@@ -332,10 +332,12 @@ def formula_signals(node: Node) -> set[str]:
     return out
 
 
-def signals_needed(node: Node, given: Mapping[str, Any], context: str) -> list[str]:
+def signals_needed(node: Node, given: Mapping[str, Any], context: str,
+                   used: set[str] | None = None) -> list[str]:  # fmt: skip
     """The signals a formula reads, sorted; a DataError naming any that ``given`` lacks
-    (``context`` says for what, e.g. "spec 'main'")."""
-    used = sorted(formula_signals(node))
+    (``context`` says for what, e.g. "spec 'main'"; ``used``: ``formula_signals(node)`` if
+    known)."""
+    used = sorted(formula_signals(node) if used is None else used)
     missing = [s for s in used if s not in given]
     if missing:
         raise DataError(f"missing signal(s) {', '.join(missing)} for {context} "

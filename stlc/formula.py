@@ -6,6 +6,7 @@ backends (``compile_mip``, ``compile_smooth``, ``plan``).
 
 from __future__ import annotations
 
+import functools
 import operator
 from collections.abc import Mapping
 from typing import Any
@@ -16,7 +17,6 @@ from stlc.core import (
     Always,
     Eventually,
     Node,
-    Pred,
     Until,
     children,
     formula_signals,
@@ -88,9 +88,9 @@ class Formula:
 
     def _signals(self, signals: Signals) -> tuple[dict[str, np.ndarray], int]:
         """Validate and convert the input to {name: float array (T,)}."""
-        used = formula_signals(self.node)
+        used = self._used_signals
         if isinstance(signals, Mapping):
-            signals_needed(self.node, signals, f"spec '{self.name}'")
+            signals_needed(self.node, signals, f"spec '{self.name}'", used)
             # Signals the formula does not read still fix the length of a constant formula.
             arrays = {k: _numbers(signals[k], f"signal '{k}'") for k in (used or set(signals))}
         else:
@@ -113,10 +113,20 @@ class Formula:
         if length == 0:
             raise DataError("the signal is empty (0 samples)")
         for k, v in arrays.items():
-            bad = np.flatnonzero(np.isnan(v))
-            if bad.size:
+            if np.isnan(v.min()):  # min propagates NaN: one pass, no boolean array
+                bad = np.flatnonzero(np.isnan(v))
                 raise DataError(f"signal '{k}' is NaN at sample {bad[0]} ({bad.size} NaN in all)")
         return arrays, length
+
+    @functools.cached_property
+    def _used_signals(self) -> set[str]:
+        """The signals the formula reads (a walk over the whole tree: done once)."""
+        return formula_signals(self.node)
+
+    @functools.cached_property
+    def _programs(self) -> dict:
+        """The monitor's compiled predicates, kept from one evaluation to the next."""
+        return {}
 
     # ------------------------------------------------------------------- printing
     @property
@@ -185,34 +195,12 @@ def _numbers(value: Any, what: str) -> np.ndarray:
     return arr.astype(float, copy=False)
 
 
-class _CheckedAlgebra(NumpyAlgebra):
-    """The monitor's algebra, refusing a predicate that is NaN (``sqrt(x)`` at x < 0, inf -
-    inf, ...): min and max would otherwise drop or spread it silently."""
-
-    def __init__(self, formula: Formula, signals: Mapping[str, np.ndarray], length: int):
-        super().__init__(signals, length)
-        self.formula = formula
-
-    def pred(self, node: Pred, lo: int, hi: int) -> np.ndarray:
-        out = super().pred(node, lo, hi)
-        bad = np.flatnonzero(np.isnan(out))
-        if bad.size:
-            k = lo + int(bad[0])
-            used = sorted(formula_signals(node))
-            values = ", ".join(f"{s} = {self.signals[s][k]:g}" for s in used)
-            where = f"{node.span}: " if node.span is not None else ""
-            raise DataError(
-                f"{where}predicate '{node}' of spec '{self.formula.name}' is not a number at "
-                f"sample {k} ({values or 'no signal'}): its robustness is undefined there"
-            )
-        return out
-
-
 def _monitor(formula: Formula, env: Mapping[str, np.ndarray], length: int, lo: int, hi: int,
              dt: float) -> np.ndarray:  # fmt: skip
     """Robustness at t = lo..hi by the exact monitor; NaN is an error, not a value."""
-    with np.errstate(all="ignore"):  # overflow gives +-inf; invalid gives NaN, checked above
-        return evaluate(formula.node, _CheckedAlgebra(formula, env, length), lo, hi, dt)
+    with np.errstate(all="ignore"):  # overflow gives +-inf; invalid gives NaN, checked in pred
+        alg = NumpyAlgebra(env, length, formula.name, formula._programs)
+        return evaluate(formula.node, alg, lo, hi, dt)
 
 
 def _time_horizon(node: Node) -> float:

@@ -11,6 +11,9 @@ of bounds from time units to samples. An :class:`Algebra` supplies only the oper
 ``const``           +inf (true) / -inf (false) at t = lo..hi
 ``neg``             -v
 ``conj`` / ``disj`` elementwise min / max of several values over the same times
+``fold``            optional, used instead of conj / disj: ``fold(node, lo, hi, child)`` of an
+                    and/or node, ``child(c)`` evaluating a child (the monitor folds the
+                    children in one at a time instead of holding them all)
 ``iff``             -abs(l - r)
 ``window_min/max``  out[t] = min/max of v over t' in [t+a, t+b], cut at the signal's end
 ``until``           out[t] = max over t' in [t+a, t+b] of min(q(t'), min over [t, t') of p)
@@ -119,10 +122,12 @@ def evaluate(node: Node, alg: Algebra[V], lo: int, hi: int, dt: float = 1.0) -> 
         return alg.const(node.value, lo, hi)
     if isinstance(node, Not):
         return alg.neg(evaluate(node.arg, alg, lo, hi, dt))
-    if isinstance(node, And):
-        return alg.conj([evaluate(c, alg, lo, hi, dt) for c in node.args])
-    if isinstance(node, Or):
-        return alg.disj([evaluate(c, alg, lo, hi, dt) for c in node.args])
+    if isinstance(node, And | Or):
+        fold = getattr(alg, "fold", None)
+        if fold is not None:
+            return fold(node, lo, hi, lambda c: evaluate(c, alg, lo, hi, dt))
+        op = alg.conj if isinstance(node, And) else alg.disj
+        return op([evaluate(c, alg, lo, hi, dt) for c in node.args])
     if isinstance(node, Iff):
         return alg.iff(evaluate(node.left, alg, lo, hi, dt), evaluate(node.right, alg, lo, hi, dt))
     if isinstance(node, Always | Eventually):
