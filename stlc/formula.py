@@ -23,7 +23,7 @@ from stlc.core import (
     signals_needed,
 )
 from stlc.errors import DataError
-from stlc.monitor import NumpyAlgebra
+from stlc.monitor import NumpyAlgebra, has_nan
 from stlc.robustness import evaluate, horizon
 
 #: Largest problem the ``compile`` and ``plan`` commands build: samples x formula nodes. The
@@ -112,10 +112,10 @@ class Formula:
         length = next(iter(shapes.values()))[0]
         if length == 0:
             raise DataError("the signal is empty (0 samples)")
-        for k, v in arrays.items():
-            if np.isnan(v.min()):  # min propagates NaN: one pass, no boolean array
-                bad = np.flatnonzero(np.isnan(v))
-                raise DataError(f"signal '{k}' is NaN at sample {bad[0]} ({bad.size} NaN in all)")
+        nan = [k for k, v in arrays.items() if has_nan(v)]
+        if nan:
+            bad = np.flatnonzero(np.isnan(arrays[nan[0]]))
+            raise DataError(f"signal '{nan[0]}' is NaN at sample {bad[0]} ({bad.size} NaN in all)")
         return arrays, length
 
     @functools.cached_property

@@ -28,8 +28,10 @@ checked for NaN once, on the folded value (min and max propagate NaN), not once 
 
 from __future__ import annotations
 
-import operator
+import itertools
+import math
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -49,6 +51,14 @@ from stlc.core import (
 from stlc.errors import DataError
 
 INF = np.inf
+#: Samples per block when folding a run of predicates (the temporaries then fit in L2).
+CHUNK = 16384
+
+
+def has_nan(v: np.ndarray) -> bool:
+    """Whether the float array ``v`` holds a NaN: one reduction (min propagates NaN), no
+    boolean array. (Not BLAS's v @ v: OpenBLAS threads it, slow on a busy machine.)"""
+    return math.isnan(v.min())
 
 
 #: A compiled expression: a function of the signal slices {name: array}.
@@ -62,88 +72,84 @@ def compile_pred(node: Pred) -> tuple[Program, bool]:
     ``!=``: |lhs - rhs|) as a function of the signal slices, and whether it reads a signal
     (its value is then an array, else a scalar).
 
-    The calls are those of :func:`stlc.core.eval_expr` with :data:`NUMPY_FUNCTIONS`, on the
-    same operands, so the values are the same; but the tree is walked once, here, and each call
-    writes into the temporary of an earlier one where there is one.
+    The function is generated Python: straight-line calls, the very calls of
+    :func:`stlc.core.eval_expr` with :data:`NUMPY_FUNCTIONS` on the same operands (so the same
+    values), but with no tree to walk and each call writing into the temporary of an earlier
+    one where there is one. Constants, signal names and functions reach it as bound names,
+    never as text.
     """
-    lhs, rhs = _compile(node.lhs), _compile(node.rhs)
+    gen = _Codegen()
+    lhs, rhs = gen.expr(node.lhs), gen.expr(node.rhs)
     if node.op in ("<=", "<"):
         lhs, rhs = rhs, lhs
-    d = _apply(np.subtract, [lhs, rhs])
+    d = gen.call(np.subtract, [lhs, rhs])
     if node.op == "==":
-        d = _apply(np.negative, [_apply(np.absolute, [d])])
+        d = gen.call(np.negative, [gen.call(np.absolute, [d])])
     elif node.op == "!=":
-        d = _apply(np.absolute, [d])
-    return d[0], d[1]
+        d = gen.call(np.absolute, [d])
+    return gen.function(d), d.is_array
 
 
-#: (program, whether its value is an array, whether that array is a temporary to overwrite)
-_Compiled = tuple[Program, bool, bool]
+@dataclass(frozen=True)
+class _Operand:
+    text: str  # a name, or env[name]
+    is_array: bool
+    temp: bool  # an array of the function's own, free to overwrite
 
 
-def _compile(expr: Expr) -> _Compiled:
-    if isinstance(expr, Signal):
-        return operator.itemgetter(expr.name), True, False
-    if isinstance(expr, Num):
-        value = expr.value
-        return (lambda env: value), False, False
-    if not isinstance(expr, Apply):
-        raise TypeError(f"not an expression node: {expr!r}")
-    return _apply(NUMPY_FUNCTIONS[expr.fn], [_compile(a) for a in expr.args])
+class _Codegen:
+    def __init__(self) -> None:
+        self.lines: list[str] = []
+        self.names: dict[str, Any] = {}
 
+    def bind(self, obj: Any) -> str:
+        name = f"k{len(self.names)}"
+        self.names[name] = obj
+        return name
 
-def _apply(fn: Callable[..., Any], args: list[_Compiled]) -> _Compiled:
-    progs = [p for p, _, _ in args]
-    is_array = any(arr for _, arr, _ in args)
-    own = next((i for i, (_, _, tmp) in enumerate(args) if tmp), None)
-    if len(progs) > 2:
-        return (lambda env: fn(*(p(env) for p in progs))), is_array, is_array
-    if own is None or not isinstance(fn, np.ufunc):
-        if len(progs) == 1:
-            (a,) = progs
-            return (lambda env: fn(a(env))), is_array, is_array
-        a, b = progs
-        return (lambda env: fn(a(env), b(env))), is_array, is_array
-    if len(progs) == 1:
-        (a,) = progs
+    def expr(self, e: Expr) -> _Operand:
+        if isinstance(e, Signal):
+            return _Operand(f"env[{self.bind(e.name)}]", True, False)
+        if isinstance(e, Num):
+            return _Operand(self.bind(e.value), False, False)
+        if not isinstance(e, Apply):
+            raise TypeError(f"not an expression node: {e!r}")
+        return self.call(NUMPY_FUNCTIONS[e.fn], [self.expr(a) for a in e.args])
 
-        def unary(env: Mapping[str, np.ndarray]) -> Any:
-            v = a(env)
-            return fn(v, out=v)
+    def call(self, fn: Callable[..., Any], args: list[_Operand]) -> _Operand:
+        call = f"{self.bind(fn)}({', '.join(a.text for a in args)}"
+        temp = next((a for a in args if a.temp), None)
+        if temp is not None and isinstance(fn, np.ufunc):
+            self.lines.append(f"{call}, out={temp.text})")
+            return temp
+        is_array = any(a.is_array for a in args)
+        out = _Operand(f"t{len(self.lines)}", is_array, is_array)
+        self.lines.append(f"{out.text} = {call})")
+        return out
 
-        return unary, True, True
-    a, b = progs
-    if own == 0:
-
-        def left(env: Mapping[str, np.ndarray]) -> Any:
-            v = a(env)
-            return fn(v, b(env), out=v)
-
-        return left, True, True
-
-    def right(env: Mapping[str, np.ndarray]) -> Any:
-        v = b(env)
-        return fn(a(env), v, out=v)
-
-    return right, True, True
+    def function(self, result: _Operand) -> Program:
+        body = "".join(f"    {line}\n" for line in [*self.lines, f"return {result.text}"])
+        exec(f"def program(env):\n{body}", self.names)
+        return self.names["program"]
 
 
 def _forward_window(v: np.ndarray, w: int | None, extreme: str) -> np.ndarray:
-    """out[i] = min/max of v[i : i + w] (cut at the end); w None: to the end.
+    """out[i] = min/max of v[i : i + w] (cut at the end); w None: to the end. Overwrites v.
 
     By doubling: with cur[i] the extremum of v[i : i + k], that of v[i : i + k + s] for s <= k
-    is ext(cur[i], cur[i + s]) (cur[i] alone past len - s), so ceil(log2 w) passes.
+    is ext(cur[i], cur[i + s]) (cur[i] alone past len - s), so ceil(log2 w) passes, back and
+    forth between v and one more array.
     """
     ext = np.minimum if extreme == "min" else np.maximum
     if w is None or w >= len(v):
         return ext.accumulate(v[::-1])[::-1]
-    cur, k = v, 1
+    cur, spare, k = v, None, 1
     while k < w:
         s = min(k, w - k)
-        nxt = np.empty(len(cur))
+        nxt = np.empty(len(v)) if spare is None else spare
         ext(cur[:-s], cur[s:], out=nxt[:-s])
         nxt[-s:] = cur[-s:]
-        cur, k = nxt, k + s
+        cur, spare, k = nxt, cur, k + s
     return cur
 
 
@@ -190,6 +196,10 @@ class NumpyAlgebra:
 
     A predicate that is NaN somewhere (``sqrt(x)`` at x < 0, inf - inf, ...) is a DataError
     naming ``spec`` and the first such sample: min and max would otherwise drop or spread it.
+
+    Every value is an array of its own (never a view of a signal) that only the parent node
+    reads, once: operations overwrite their operands instead of allocating, since fresh
+    memory (page faults) costs more than the arithmetic.
     """
 
     def __init__(self, signals: Mapping[str, np.ndarray], length: int, spec: str = "main",
@@ -200,24 +210,21 @@ class NumpyAlgebra:
         #: compiled predicates by id (with the node, which keeps the id taken); pass the same
         #: dict to later algebras for the same formula to compile each predicate once
         self.programs = {} if programs is None else programs
-        self._envs: dict[tuple[int, int], dict[str, np.ndarray]] = {}
 
     def _env(self, lo: int, hi: int) -> dict[str, np.ndarray]:
-        env = self._envs.get((lo, hi))
-        if env is None:
-            env = self._envs[lo, hi] = {k: v[lo : hi + 1] for k, v in self.signals.items()}
-        return env
+        return {k: v[lo : hi + 1] for k, v in self.signals.items()}
 
-    def _pred(self, node: Pred, lo: int, hi: int) -> np.ndarray:
+    def _pred(self, node: Pred, env: Mapping[str, np.ndarray], n: int) -> np.ndarray:
+        """The predicate's values (n of them) on the slices ``env``, not checked for NaN."""
         entry = self.programs.get(id(node))
         if entry is None:
             entry = self.programs[id(node)] = (node, *compile_pred(node))
-        out = entry[1](self._env(lo, hi))
-        return out if entry[2] else np.full(hi - lo + 1, float(out))
+        out = entry[1](env)
+        return out if entry[2] else np.full(n, float(out))
 
     def pred(self, node: Pred, lo: int, hi: int) -> np.ndarray:
-        out = self._pred(node, lo, hi)
-        if np.isnan(out.min()):
+        out = self._pred(node, self._env(lo, hi), hi - lo + 1)
+        if has_nan(out):
             k = lo + int(np.flatnonzero(np.isnan(out))[0])
             used = sorted(formula_signals(node))
             values = ", ".join(f"{s} = {self.signals[s][k]:g}" for s in used)
@@ -232,32 +239,46 @@ class NumpyAlgebra:
         return np.full(hi - lo + 1, INF if value else -INF)
 
     def neg(self, v: np.ndarray) -> np.ndarray:
-        return -v
+        return np.negative(v, out=v)
 
     def fold(self, node: And | Or, lo: int, hi: int, child: Callable[[Node], np.ndarray]):
-        """min (``and``) / max (``or``) of the children, folded left to right as they are
-        evaluated (``child`` evaluates one); predicates directly below are evaluated here."""
+        """min (``and``) / max (``or``) of the children, folded in left to right as they are
+        evaluated (``child`` evaluates one); runs of predicates directly below are done here."""
         ext = np.minimum if isinstance(node, And) else np.maximum
         acc: np.ndarray | None = None
-        run: list[Pred] = []  # predicates folded in since the last NaN check
-        for i, c in enumerate(node.args):
-            if isinstance(c, Pred):
-                v = self._pred(c, lo, hi)
-                run.append(c)
-            else:
-                self._check(run, acc, lo, hi)  # before c: the same error as child by child
-                run = []
+        for is_pred, group in itertools.groupby(node.args, key=lambda c: isinstance(c, Pred)):
+            if is_pred:
+                acc = self._fold_preds(list(group), lo, hi, ext, acc)  # type: ignore[arg-type]
+                continue
+            for c in group:
                 v = child(c)
-            acc = v if acc is None else ext(acc, v) if i == 1 else ext(acc, v, out=acc)
-        self._check(run, acc, lo, hi)
+                acc = v if acc is None else ext(acc, v, out=acc)
         return acc
 
-    def _check(self, run: list[Pred], acc: np.ndarray | None, lo: int, hi: int) -> None:
-        """The error of the first predicate of ``run`` that is NaN, if the fold ``acc`` (which
-        they are folded into, NaN-free otherwise) shows one."""
-        if run and np.isnan(acc.min()):  # type: ignore[union-attr]
-            for p in run:
+    def _fold_preds(self, preds: list[Pred], lo: int, hi: int, ext: np.ufunc,
+                    acc: np.ndarray | None) -> np.ndarray:  # fmt: skip
+        """``acc`` (None: nothing yet) folded with the predicates, CHUNK samples at a time so
+        that the temporaries stay in cache, then one NaN check for all of them (the fold
+        propagates NaN; the rest of ``acc`` is NaN-free), before any later child: the error
+        is the one a check of each predicate in turn would give."""
+        n = hi - lo + 1
+        out = acc if acc is not None or n <= CHUNK else np.empty(n)
+        for s in range(0, n, CHUNK):
+            e = min(s + CHUNK, n)
+            env = self._env(lo + s, lo + e - 1)
+            part = None if acc is None else out[s:e]  # type: ignore[index]
+            for p in preds:
+                v = self._pred(p, env, e - s)
+                part = v if part is None else ext(part, v, out=part)
+            if acc is None:
+                if out is None:
+                    out = part
+                else:
+                    out[s:e] = part
+        if has_nan(out):  # type: ignore[arg-type]
+            for p in preds:
                 self.pred(p, lo, hi)
+        return out  # type: ignore[return-value]
 
     def iff(self, left: np.ndarray, right: np.ndarray) -> np.ndarray:
         with np.errstate(invalid="ignore"):
@@ -283,6 +304,7 @@ class NumpyAlgebra:
         # Values at s = t + a for t = lo..hi, i.e. offsets a..a+n-1 into p and q.
         tail_p, tail_q = p[a:], q[a:]
         v = until_unbounded(tail_p, tail_q)
+        # The windows overwrite q and p: nothing reads them after.
         if b is not None:
             np.minimum(v, _forward_window(tail_q, b - a + 1, "max"), out=v)
         v = _pad_to(v, n, -INF)
