@@ -2,8 +2,8 @@
 
 Costs, for a signal of T samples: predicates and boolean operators O(T); ``always`` and
 ``eventually`` O(T log w) for a window of w samples, in ceil(log2 w) vectorised passes (a
-doubling sliding-window min/max, faster here than an O(T) ring buffer up to any window a signal
-of memory size has); unbounded windows one pass; ``until`` O(T) as well, through the identity
+doubling sliding-window min/max: measured faster than scipy's O(T) ring-buffer filter at every
+window up to T = 1e6), an unbounded window in one pass; ``until`` O(T), through the identity
 (discrete time, RTAMT's convention, windows cut at the signal's end)::
 
     rho(p U[a,b] q, t) = min( min over [t, t+a) of p,                     # a window min
@@ -19,11 +19,12 @@ Proof of the identity's third term (so nobody has to trust it): if the right sid
 the left side by c, some t1 <= t+b would have q(t1) > c and some t2 > t+b would have
 q(t2) > c with p > c on [t, t2) ⊇ [t, t1), making the t1 term of the left side exceed c.
 
-Where the time goes at small T is numpy's per-call overhead and fresh memory, not arithmetic,
-so: ``and``/``or`` fold their children one at a time (:meth:`NumpyAlgebra.fold`; n children
-held at once would each be new, page-faulting memory), a predicate's arithmetic writes into
-its own temporaries (:func:`_values`), and a run of predicates under one ``and``/``or`` is
-checked for NaN once, on the folded value (min and max propagate NaN), not once each.
+Where the time goes at small T is numpy's per-call overhead and fresh memory (page faults),
+not arithmetic, so: predicates are compiled once per formula into straight-line numpy calls
+that write into their own temporaries (:func:`compile_pred`); ``and``/``or`` fold their
+children in one at a time (:meth:`NumpyAlgebra.fold`), a run of predicates in cache-sized
+blocks and checked for NaN once, on the folded value (min and max propagate NaN); operations
+overwrite their operands.
 """
 
 from __future__ import annotations
