@@ -80,9 +80,10 @@ def main() -> None:
               f"{r['speed']:.3f} m/s (lateral {r['lateral_drift']:+.3f}); length "
               f"{r['length_mean']:.3f} +- {r['length_std']:.4f} m, width {r['width_mean']:.3f} "
               f"+- {r['width_std']:.4f} m, T {r['T_mean']:.3f} +- {r['T_std']:.3f} s; "
-              f"keyframe rho_riem min {r['rho_min']:.2f} mean {r['rho_mean']:.2f}; solve median "
-              f"{r['solve_median'] * 1e3:.1f} ms, p90 {r['solve_p90'] * 1e3:.1f}, max "
-              f"{r['solve_max'] * 1e3:.1f}; plan age max {r['age_max'] * 1e3:.1f} ms; RTF (CPU) "
+              f"keyframe rho_riem min {r['rho_min']:.2f} mean {r['rho_mean']:.2f}; CPU per "
+              f"solve median {r['cpu_median'] * 1e3:.1f} ms, p90 {r['cpu_p90'] * 1e3:.1f}, max "
+              f"{r['cpu_max'] * 1e3:.1f}; latency {r['solve_median'] * 1e3:.1f} ms; plan age "
+              f"max {r['age_max'] * 1e3:.1f} ms; {r['fallbacks']:.0f} fallbacks; RTF (CPU) "
               f"{r['rtf_cpu']:.2f}")  # fmt: skip
     if args.out:
         os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)

@@ -2,6 +2,7 @@
 when plans are made, when they are used, continuity at a take-over, touchdowns, statistics."""
 
 import itertools
+import time
 
 import numpy as np
 import pytest
@@ -133,6 +134,34 @@ def test_without_a_continuation_the_swing_foot_is_held():
     held = refs[0][1]
     np.testing.assert_allclose(held.swing.at(0.403)[0], [-0.2, 0.3, 0.0])
     np.testing.assert_allclose(held.swing.at(0.403)[1], 0.0)
+
+
+class Costly(Scripted):
+    """Burns ~10 ms of CPU per plan; every third plan is flagged as a fallback."""
+
+    @property
+    def fell_back(self):
+        return len(self.calls) % 3 == 0
+
+    def plan(self, est, current):
+        tic = time.process_time()
+        while time.process_time() - tic < 0.01:
+            pass
+        return super().plan(est, current)
+
+
+def test_statistics_hold_the_cpu_time_and_the_fallbacks_under_a_fixed_latency():
+    """With a fixed latency the schedule uses the fixed figure, but measures each plan's CPU
+    time (the cost a sweep row reports) and counts the plans the planner flagged."""
+    planner = Costly()
+    s = PlanSchedule(planner, GAIT, latency=0.02, period=0.005)
+    _run(s, 0.0, 0.2)
+    n = len(planner.calls)
+    assert n >= 6 and s.stats.solve_times == [0.02] * n
+    assert len(s.stats.cpu_times) == n and min(s.stats.cpu_times) >= 0.01
+    assert s.stats.fallbacks == n // 3
+    summary = s.stats.summary()
+    assert summary["fallbacks"] == n // 3 and 0.01 <= summary["cpu_median"] < 0.05
 
 
 def test_latency_arguments():

@@ -163,10 +163,11 @@ def run(args: argparse.Namespace) -> int:
     )
     p = result.planning.summary()
     if p["plans"]:
-        print(f"planning: {p['plans']:.0f} plans, solve median {1e3 * p['solve_median']:.1f} ms "
-              f"(p90 {1e3 * p['solve_p90']:.1f}, max {1e3 * p['solve_max']:.1f}), plan age "
-              f"median {1e3 * p['age_median']:.1f} ms (max {1e3 * p['age_max']:.1f}), "
-              f"{p['dropped']:.0f} dropped")  # fmt: skip
+        print(f"planning: {p['plans']:.0f} plans, CPU per solve median "
+              f"{1e3 * p['cpu_median']:.1f} ms (p90 {1e3 * p['cpu_p90']:.1f}, max "
+              f"{1e3 * p['cpu_max']:.1f}), latency median {1e3 * p['solve_median']:.1f} ms, "
+              f"plan age median {1e3 * p['age_median']:.1f} ms (max {1e3 * p['age_max']:.1f}), "
+              f"{p['dropped']:.0f} dropped, {p['fallbacks']:.0f} fallbacks")  # fmt: skip
     on_stones = stones_rho(result)
     if on_stones is not None:
         print(f"footholds on stones: rho = {on_stones:+.3f} "

@@ -67,6 +67,11 @@ class RomPlanner:
         self._plan = self.planner.solve(x, est.stance, est.t - est.t_touchdown, foot=est.origin)
         return self._reference(self._plan, est, start)
 
+    @property
+    def fell_back(self) -> bool:
+        """Whether the last plan is the planner's fallback for a failed solve."""
+        return self._plan is not None and self._plan.status == "fallback"
+
     def continuation(self, est: RomEstimate) -> GaitReference | None:
         """The last plan moved to the new step (:func:`stlc.loco.mpc.shift_plan`: its next
         step, the swing from the measured foot, the CoM from the measured state)."""

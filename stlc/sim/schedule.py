@@ -19,8 +19,9 @@ latest state as soon as a solve has finished):
 - a plan that arrives takes over the swing path continuously
   (:meth:`~stlc.loco.reference.GaitReference.rebased`): the reference in use never jumps.
 
-:class:`PlanSchedule` records the solve time of every plan and, at every tick, the age of the
-plan in use (t minus the time of the estimate it was made from).
+:class:`PlanSchedule` records the latency and the CPU time of every plan, the plans the planner
+flagged as fallbacks, and, at every tick, the age of the plan in use (t minus the time of the
+estimate it was made from).
 """
 
 from __future__ import annotations
@@ -43,7 +44,8 @@ class ReferencePlanner(Protocol):
     """A planner of the MuJoCo loop. ``plan`` makes a reference from the estimate; ``current``
     is the reference the controller follows now (None before the first plan), whose swing path
     a new plan continues. ``continuation`` (optional) is the reference to follow after a
-    touchdown until a plan of the new step arrives (None: hold the foot)."""
+    touchdown until a plan of the new step arrives (None: hold the foot); ``fell_back``
+    (optional) is True when the last plan was a fallback for a failed solve."""
 
     name: str
 
@@ -75,21 +77,29 @@ class PlanningStats:
     """What the schedule measured over an episode (seconds)."""
 
     solve_times: list[float] = field(default_factory=list)
+    """The latency each plan was given: its measured wall or CPU time, or the fixed figure."""
+    cpu_times: list[float] = field(default_factory=list)
+    """The CPU time each plan took, measured whatever the latency rule."""
     ages: list[float] = field(default_factory=list)
     dropped: int = 0
     """Plans that arrived after their step had ended."""
+    fallbacks: int = 0
+    """Plans the planner flagged as fallbacks (a failed solve; ``fell_back`` of the planner)."""
     held: float = 0.0
     """Time spent on a continuation or a held foot after touchdowns."""
 
     def summary(self) -> dict[str, float]:
-        """Median, p90 and max of the solve times and the plan ages (NaN when empty)."""
+        """Median, p90 and max of the latencies (``solve_*``), the CPU times (``cpu_*``) and
+        the plan ages (NaN when empty), and the counts."""
         out: dict[str, float] = {"plans": float(len(self.solve_times))}
-        for name, values in (("solve", self.solve_times), ("age", self.ages)):
+        for name, values in (("solve", self.solve_times), ("cpu", self.cpu_times),
+                             ("age", self.ages)):  # fmt: skip
             a = np.asarray(values, dtype=float)
             for stat, f in (("median", np.median), ("p90", lambda v: np.percentile(v, 90)),
                             ("max", np.max)):  # fmt: skip
                 out[f"{name}_{stat}"] = float(f(a)) if a.size else math.nan
-        out["dropped"], out["held"] = float(self.dropped), self.held
+        out["dropped"], out["fallbacks"] = float(self.dropped), float(self.fallbacks)
+        out["held"] = self.held
         return out
 
 
@@ -120,10 +130,12 @@ class PlanSchedule:
 
     def _solve(self, est: RomEstimate) -> tuple[GaitReference, float]:
         clock = _CLOCKS.get(self.latency) if isinstance(self.latency, str) else None
-        tic = clock() if clock else 0.0
+        tic, cpu = (clock() if clock else 0.0), time.process_time()
         ref = self.planner.plan(est, self.current)
+        self.stats.cpu_times.append(time.process_time() - cpu)
         took = clock() - tic if clock else float(self.latency)
         self.stats.solve_times.append(took)
+        self.stats.fallbacks += bool(getattr(self.planner, "fell_back", False))
         return ref, took
 
     def reference(self, est: RomEstimate) -> GaitReference:

@@ -121,7 +121,7 @@ def result_columns(result: EpisodeResult) -> dict[str, Any]:
         first = r.push_step + r.config.recovery_steps
         rhos = [s.rho for s in r.steps[first : first + 2] if s.keyframe is not None]
         inside = [s.index - r.push_step for s in r.steps[r.push_step + 1 :] if s.rho > 0]
-    times = r.planning.solve_times
+    times = r.planning.cpu_times
     return {
         "recovered": int(r.outcome.kind == "recovered"),
         "outcome": r.outcome.kind,
@@ -132,6 +132,7 @@ def result_columns(result: EpisodeResult) -> dict[str, Any]:
         "rho_judged": min(rhos) if rhos else None,
         "n_solves": len(times),
         **solve_stats(times),
+        "fallbacks": r.planning.fallbacks,
         "sim_time": r.sim_time,
         "wall_time": r.wall_time,
         "snapshot": int(r.from_snapshot),
