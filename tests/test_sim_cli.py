@@ -108,7 +108,9 @@ def test_a_planner_episode_reports_its_planning(tmp_path, capsys):
     planning = json.loads((out / "summary.json").read_text())["planning"]
     # a re-plan every 10 ms (the latency) over 0.5 s, but none in the last 40 ms of each step
     assert 30 <= planning["plans"] <= 51 and planning["solve_median"] == 0.01
-    assert f"planning: {planning['plans']:.0f} plans, solve median 10.0 ms" in printed
+    assert f"planning: {planning['plans']:.0f} plans, CPU per solve median " in printed
+    assert "latency median 10.0 ms" in printed and ", 0 fallbacks" in printed
+    assert 0 < planning["cpu_median"] < 0.05 and planning["fallbacks"] == 0
 
 
 def test_a_pushed_episode_stops_at_its_verdict_unless_full(tmp_path, capsys):
