@@ -48,9 +48,15 @@ def test_sweep_options_are_usage_errors(tmp_path, capsys):
         assert "error: argument" in capsys.readouterr().err
     assert main(["sim", "--sweep", "--speed", "0.3", "--out", str(tmp_path)]) == 2
     assert "--sweep needs --latency SECONDS" in capsys.readouterr().err
-    for flag in (["--forces", "80"], ["--workers", "2"], ["--dask"], ["--walk-in"]):
+    for flag in (["--forces", "80"], ["--workers", "2"], ["--dask"], ["--walk-in"],
+                 ["--random", "4"]):
         assert main(["sim", *flag, "--out", str(tmp_path)]) == 2
         assert f"{flag[0]} only apply to --sweep" in capsys.readouterr().err
+    sweep = ["sim", "--sweep", "--speed", "0.3", "--latency", "0", "--out", str(tmp_path)]
+    assert main([*sweep, "--random", "4", "--phases", "0.5"]) == 2
+    assert "--random replaces the grid" in capsys.readouterr().err
+    assert main([*sweep, "--seed", "3"]) == 2
+    assert "--seed is the seed of --random" in capsys.readouterr().err
     assert not list(tmp_path.iterdir())  # nothing ran
 
 
@@ -102,7 +108,9 @@ def test_a_planner_episode_reports_its_planning(tmp_path, capsys):
     planning = json.loads((out / "summary.json").read_text())["planning"]
     # a re-plan every 10 ms (the latency) over 0.5 s, but none in the last 40 ms of each step
     assert 30 <= planning["plans"] <= 51 and planning["solve_median"] == 0.01
-    assert f"planning: {planning['plans']:.0f} plans, solve median 10.0 ms" in printed
+    assert f"planning: {planning['plans']:.0f} plans, CPU per solve median " in printed
+    assert "latency median 10.0 ms" in printed and ", 0 fallbacks" in printed
+    assert 0 < planning["cpu_median"] < 0.05 and planning["fallbacks"] == 0
 
 
 def test_a_pushed_episode_stops_at_its_verdict_unless_full(tmp_path, capsys):
