@@ -23,7 +23,7 @@ from stlc.core import (
     signals_needed,
 )
 from stlc.errors import DataError
-from stlc.monitor import NumpyAlgebra, has_nan
+from stlc.monitor import CompiledPred, NumpyAlgebra, has_nan
 from stlc.robustness import evaluate, horizon
 
 #: Largest problem the ``compile`` and ``plan`` commands build: samples x formula nodes. The
@@ -124,7 +124,7 @@ class Formula:
         return formula_signals(self.node)
 
     @functools.cached_property
-    def _programs(self) -> dict:
+    def _programs(self) -> dict[int, CompiledPred]:
         """The monitor's compiled predicates, kept from one evaluation to the next."""
         return {}
 

@@ -187,8 +187,7 @@ def until_unbounded(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     out = np.empty((block, nb))
     x_vec = entering
     for j in range(block - 1, -1, -1):
-        x_vec = np.minimum(np.maximum(x_vec, lo_b[j]), hi_b[j])
-        out[j] = x_vec
+        x_vec = np.minimum(np.maximum(x_vec, lo_b[j], out=out[j]), hi_b[j], out=out[j])
     return out.T.reshape(-1)[:n]
 
 
