@@ -128,6 +128,10 @@ class Formula:
         """The monitor's compiled predicates, kept from one evaluation to the next."""
         return {}
 
+    def __getstate__(self) -> dict[str, Any]:
+        # the caches above are rebuilt on use; the compiled predicates cannot be pickled
+        return {k: v for k, v in self.__dict__.items() if k not in ("_programs", "_used_signals")}
+
     # ------------------------------------------------------------------- printing
     @property
     def text(self) -> str:

@@ -11,6 +11,7 @@
 
 from __future__ import annotations
 
+import pickle
 import re
 from unittest import mock
 
@@ -157,3 +158,12 @@ def test_nan_in_a_later_chunk_is_found():
     phi = stlc.parse("signal x\nspec main := x >= -5 and sqrt(x) >= 0").formula()
     with pytest.raises(DataError, match=rf"'sqrt\(x\) >= 0' .* at sample {T - 3} \(x = -1\)"):
         phi.robustness_trace({"x": x})
+
+
+def test_an_evaluated_formula_still_pickles():
+    # the compiled predicates it keeps are generated functions, left out of its state
+    phi = stlc.parse("signal x, y\nspec main := x - 2 * y >= 1 or abs(y) <= 3").formula()
+    rho = phi.robustness_trace(SQRT_SIG)
+    back = pickle.loads(pickle.dumps(phi))
+    assert back == phi and "_programs" not in vars(back)
+    np.testing.assert_array_equal(back.robustness_trace(SQRT_SIG), rho)
