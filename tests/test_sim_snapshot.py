@@ -5,6 +5,7 @@ Acceptance 1 of the episode-engine issue (3 pushes x alip and the smooth STL-MPC
 test; the CI version runs ALIP with a short walk."""
 
 import dataclasses
+import pickle
 
 import numpy as np
 import pytest
@@ -95,6 +96,10 @@ def test_the_stl_mpc_memory_is_captured():
         first.solve(x + 0.01 * k, Stance.LEFT, 0.016 * k)
     state = snap.capture(first)
     assert "_prev" in state and "_backends" in state
+    # the specs (Formulas, which keep the monitor's compiled predicates) are resources, and
+    # the state pickles (the snapshot cache)
+    assert first.formulas and "formulas" not in state
+    pickle.loads(pickle.dumps(state))
     second = StlMpc(backend="smooth", gait=gait)
     assert second._backends == {}
     snap.restore(second, state)
