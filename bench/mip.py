@@ -1,12 +1,13 @@
 """The MIP backend on the stlpy-style scenarios, with and without their control cost.
 
     python bench/mip.py [--out out/mip] [--horizons 10,20,30,40,50] [--time-limit 600]
-                        [--reduced]
+                        [--costs "l1 0.01,none"] [--reduced]
 
 1. reach_avoid and either_or (specs/benchmarks/*.toml) at T = 10..50, each with its L1 control
    cost (``l1 0.01``: a MILP whose objective is rho - 0.01 sum |u|) and without it (``none``:
    max rho), solved by every solver (HiGHS, SCIP) and strategy (``direct``: the
-   least-violating MILP at once, what stlc did before issue 14; ``satisfy``: rho >= 0 first):
+   least-violating MILP at once, what stlc did before issue 14; ``satisfy``: rho >= 0 first;
+   ``target``, without the cost only: rho >= the LP relaxation's bound first):
    solve time, the process's CPU time of the solve, branch-and-bound nodes, and the check that
    every plan is optimal with rho = rho_check > 0 and the same objective. The table sets the
    default choice (``solver="auto"``, ``strategy="auto"``: stlc.synth.mip.AUTO) against
@@ -41,7 +42,7 @@ BENCH = Path(__file__).resolve().parents[1] / "specs" / "benchmarks"
 SCENARIOS = ("reach_avoid", "either_or")
 COSTS = ("l1 0.01", "none")
 #: (encoding, solver, strategy); the first is the default before issue 14.
-CONFIGS = [("standard", s, g) for s in ("HIGHS", "SCIP") for g in ("direct", "satisfy")]
+CONFIGS = [("standard", s, g) for s in ("HIGHS", "SCIP") for g in ("direct", "satisfy", "target")]
 REDUCED = [("reduced", s, "direct") for s in ("HIGHS", "SCIP")]
 ENCODINGS = ("standard", "reduced")
 FIELDS = ["scenario", "cost", "T", "encoding", "solver", "strategy", "status", "binaries",
@@ -63,13 +64,19 @@ def default_config(sc) -> tuple[str, str, str]:
     return ("standard", *AUTO[cost_class(sc.cost)])
 
 
-def solve_all(out: Path, horizons: list[int], time_limit: float, configs: list) -> list[dict]:
+def _applies(config: tuple[str, str, str], cost: str) -> bool:
+    """Whether a configuration is measured with a cost (``target`` is satisfy-first there)."""
+    return config[2] != "target" or cost == "none"
+
+
+def solve_all(out: Path, horizons: list[int], time_limit: float, configs: list,
+              costs: tuple[str, ...] = COSTS) -> list[dict]:  # fmt: skip
     path = out / "mip.csv"
     rows = list(csv.DictReader(path.open())) if path.exists() else []
     done = {(r["scenario"], r["cost"], int(r["T"]), r["encoding"], r["solver"], r["strategy"])
             for r in rows}  # fmt: skip
-    todo = [(n, c, T, *cfg) for n in SCENARIOS for c in COSTS for T in horizons
-            for cfg in configs if (n, c, T, *cfg) not in done]  # fmt: skip
+    todo = [(n, c, T, *cfg) for n in SCENARIOS for c in costs for T in horizons
+            for cfg in configs if _applies(cfg, c) and (n, c, T, *cfg) not in done]  # fmt: skip
     new = not path.exists()
     with path.open("a", newline="") as fh:
         writer = csv.DictWriter(fh, FIELDS)
@@ -99,13 +106,14 @@ def _ok(r: dict) -> bool:
             and abs(float(r["rho"]) - float(r["rho_check"])) <= 1e-6)  # fmt: skip
 
 
-def print_solves(rows: list[dict], horizons: list[int], configs: list) -> None:
+def print_solves(rows: list[dict], horizons: list[int], configs: list,
+                 costs: tuple[str, ...] = COSTS) -> None:  # fmt: skip
     get = {(r["scenario"], r["cost"], int(r["T"]), r["encoding"], r["solver"], r["strategy"]): r
            for r in rows}  # fmt: skip
     labels = [f"{s}/{g}" if e == "standard" else f"red/{s}" for e, s, g in configs]
     speedups = []
     for name in SCENARIOS:
-        for cost in COSTS:
+        for cost in costs:
             default = default_config(_scenario(name, cost))
             print(f"\n{name}, cost {cost}: solve [s] per solver/strategy (standard encoding "
                   f"unless 'red'); default {default[1]}/{default[2]}; today = HIGHS/direct; ok "
@@ -114,15 +122,18 @@ def print_solves(rows: list[dict], horizons: list[int], configs: list) -> None:
             print(f"{'T':>4}{'bin':>6}" + "".join(f"{lab:>15}" for lab in labels)
                   + f"{'today/default':>15}{'cpu ratio':>11}{'rho':>8}  ok")  # fmt: skip
             for T in horizons:
-                cells = [get.get((name, cost, T, *cfg)) for cfg in configs]
+                cells = [get.get((name, cost, T, *cfg)) if _applies(cfg, cost) else "-"
+                         for cfg in configs]  # fmt: skip
                 base = get.get((name, cost, T, *configs[0]))
                 dflt = get.get((name, cost, T, *default))
                 if any(c is None for c in cells) or dflt is None:
                     continue
-                objs = [float(c["objective"]) for c in cells]
-                ok = all(_ok(c) for c in cells) and max(objs) - min(objs) <= GAP * max(objs)
-                times = "".join(f"{float(c['solve_s']):>15.3f}" if c["status"] == "optimal"
-                                else f"{c['status']:>15}" for c in cells)  # fmt: skip
+                measured = [c for c in cells if c != "-"]
+                objs = [float(c["objective"]) for c in measured]
+                ok = all(map(_ok, measured)) and max(objs) - min(objs) <= GAP * max(objs)
+                times = "".join(f"{c:>15}" if c == "-" else f"{float(c['solve_s']):>15.3f}"
+                                if c["status"] == "optimal" else f"{c['status']:>15}"
+                                for c in cells)  # fmt: skip
                 ratio = float(base["solve_s"]) / float(dflt["solve_s"])
                 cpu = float(base["cpu_s"]) / float(dflt["cpu_s"])
                 speedups.append((ratio, cpu))
@@ -183,14 +194,19 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=Path("out/mip"), help="output directory")
     ap.add_argument("--horizons", default="10,20,30,40,50", help="horizons of part 1")
     ap.add_argument("--time-limit", type=float, default=600.0, help="per solve [s]")
+    ap.add_argument("--costs", default=",".join(COSTS), help="costs of part 1")
     ap.add_argument("--reduced", action="store_true", help="also the reduced encoding")
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     horizons = [int(h) for h in args.horizons.split(",")]
     t0 = time.perf_counter()
     configs = CONFIGS + (REDUCED if args.reduced else [])
-    rows = solve_all(args.out, horizons, args.time_limit, configs)
-    print_solves(rows, horizons, configs)
+    costs = tuple(c.strip() for c in args.costs.split(","))
+    unknown = sorted(set(costs) - set(COSTS))
+    if unknown:
+        ap.error(f"unknown cost(s) {', '.join(unknown)}; choose from {', '.join(COSTS)}")
+    rows = solve_all(args.out, horizons, args.time_limit, configs, costs)
+    print_solves(rows, horizons, configs, costs)
     build_scaling(rows)
     print(f"\nresults in {args.out / 'mip.csv'} ({time.perf_counter() - t0:.0f} s)")
 

@@ -171,7 +171,7 @@ def _integrator():
 
 
 @pytest.mark.parametrize("solver", ["HIGHS", "SCIP"])
-@pytest.mark.parametrize("strategy", ["satisfy", "direct"])
+@pytest.mark.parametrize("strategy", ["target", "satisfy", "direct"])
 def test_unsatisfiable_spec_gives_the_least_violating_plan(strategy, solver):
     """eventually[0,3] (x >= 5 or x <= -6) with x_k in [-k, k]: the best is x_3 = 3, rho = 3 -
     5 = -2 (the other disjunct gives at best -3). satisfy first finds rho >= 0 infeasible and
@@ -181,11 +181,39 @@ def test_unsatisfiable_spec_gives_the_least_violating_plan(strategy, solver):
     assert p.status == "optimal", p.message
     assert p.rho == pytest.approx(-2.0, abs=1e-7) and p.rho_check == pytest.approx(-2.0, abs=1e-7)
     assert p.x[3, 0] == pytest.approx(3.0, abs=1e-7)
+    if strategy == "direct":
+        assert p.info["path"] == ["solve: optimal"]
+        return
+    assert "no plan satisfies the spec" in p.message
+    assert p.info["path"][-1] == "least-violating: optimal"
     if strategy == "satisfy":
         assert p.info["path"] == ["satisfy (rho >= 0): infeasible", "least-violating: optimal"]
-        assert "no plan satisfies the spec" in p.message
-    else:
-        assert p.info["path"] == ["solve: optimal"]
+    else:  # the LP relaxation bounds rho from above; every bound tried before was infeasible
+        assert p.info["path"][0].startswith("LP relaxation: optimal, rho <= ")
+        assert p.info["lp_bound"] >= p.rho - 1e-9
+        assert all(step.endswith(": infeasible") for step in p.info["path"][1:-1])
+
+
+@pytest.mark.parametrize("solver", ["HIGHS", "SCIP"])
+def test_target_reaches_the_optimum_of_direct(solver):
+    """strategy="target" (max robustness): rho >= the LP relaxation's bound less the solvers'
+    gap, so the first plan found is optimal; where the bound is not tight (either_or at T = 10:
+    LP 0.5, optimum 0.25) the target is infeasible and satisfy-first takes over. Both reach the
+    optimum of the least-violating MILP solved at once. With a cost it is satisfy-first."""
+    paths = []
+    for name, T in (("either_or", 10), ("either_or", 20), ("reach_avoid", 20)):
+        sc = load_scenario(BENCH / f"{name}.toml")
+        a = sc.plan(horizon=T, solver=solver, strategy="target", cost=None)
+        b = sc.plan(horizon=T, solver=solver, strategy="direct", cost=None)
+        check(a), check(b)
+        assert a.rho == pytest.approx(b.rho, abs=1e-4 * b.rho)
+        assert a.info["lp_bound"] >= b.rho - 1e-9
+        paths.append(a.info["path"][1:])
+    assert ["target (rho >= 0.49995): infeasible", "satisfy (rho >= 0): optimal"] in paths
+    assert ["target (rho >= 0.49995): optimal"] in paths
+    sc = load_scenario(BENCH / "either_or.toml")
+    p = sc.plan(horizon=10, solver=solver, strategy="target")
+    assert p.info["path"] == ["satisfy (rho >= 0): optimal"] and "lp_bound" not in p.info
 
 
 @pytest.mark.parametrize("solver", ["HIGHS", "SCIP"])
@@ -259,7 +287,7 @@ def test_failed_plan_as_incumbent_and_bad_strategy():
     assert failed.status == "infeasible"
     with pytest.raises(DataError, match="the plan has no solution"):
         sc.plan(horizon=10, warm_start=failed)
-    with pytest.raises(DataError, match="strategy must be one of auto, satisfy, direct"):
+    with pytest.raises(DataError, match="strategy must be one of auto, target, satisfy, direct"):
         sc.plan(horizon=10, strategy="fast")
 
 

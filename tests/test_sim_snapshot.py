@@ -114,6 +114,28 @@ def test_the_stl_mpc_memory_is_captured():
     assert Stance.LEFT.sign == 1 and Stance.RIGHT.sign == -1
 
 
+def test_the_mip_mpc_memory_is_captured_and_its_program_rebuilt():
+    """The MIP STL-MPC's programs (cvxpy problems, which do not survive a deep copy) are left
+    out of the capture; a fresh planner restored from the pickled state rebuilds them from the
+    same data and plans exactly what the original plans next."""
+    gait = GaitParams()
+    x = NominalGait.of(gait).state(Stance.LEFT, 0.0)
+    first = StlMpc(backend="mip", gait=gait)
+    for k in range(2):
+        first.solve(x + 0.01 * k, Stance.LEFT, 0.016 * k)
+    state = pickle.loads(pickle.dumps(snap.capture(first)))
+    backend = next(iter(state["_backends"].values()))
+    assert "program" not in backend and backend["built_from"] is not None
+    second = StlMpc(backend="mip", gait=gait)
+    snap.restore(second, state)
+    assert all(b.program is None for b in second._backends.values())
+    a = first.solve(x + 0.02, Stance.LEFT, 0.032)
+    b = second.solve(x + 0.02, Stance.LEFT, 0.032)
+    np.testing.assert_array_equal(a.x, b.x)
+    np.testing.assert_array_equal(a.T, b.T)
+    assert all(be.builds == 1 for be in first._backends.values())  # its program re-used
+
+
 def test_the_snapshot_key_holds_every_setting_but_the_push(tmp_path):
     cfg = _config("alip", Push(100.0, 270.0, 0.5), 2.0)
     key = snap.snapshot_key(cfg)

@@ -55,6 +55,7 @@ Options (``StlMpc(options=...)``): ``timing`` (above), ``T0_offsets`` (default
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import time
 from collections.abc import Callable
@@ -165,6 +166,9 @@ class Backend:
         self.R = reset(np.eye(N_STATE)).T  # reset(x) = R x
         self.linear, self.lins = linear_predicates(problem.formula.node)
         self.program: Program | None = None
+        #: the data the program was built from (a snapshot leaves the program out and keeps
+        #: this: the restored backend rebuilds the same program)
+        self.built_from: tuple | None = None
         self.builds = 0
         #: Seconds of the last solve's MILPs: building the program (0 when it was re-used),
         #: cvxpy's application of the parameters (get_problem_data), the solver; and their
@@ -184,8 +188,11 @@ class Backend:
         tic = time.perf_counter()
         data = _Data(x, elapsed, origin, guess, guess.signals())
         ref = guess.x.reshape(self.knots.n_knots, N_STATE)
+        if self.program is None and self.built_from is not None:  # restored from a snapshot
+            self.program = Program(self, *self.built_from)
         if self.program is None or not self.program.holds(x, ref, origin, data.at):
             self.program = Program(self, x, ref, origin, data.at)
+            self.built_from = copy.deepcopy((x, ref, origin, data.at))
             self.builds += 1
         self.timings = {"build": time.perf_counter() - tic}
         kept, kept_rho = self._scored(guess)
@@ -417,7 +424,11 @@ class Program:
     least STATE_BOUNDS) and the tangents' ranges over it (widened by ``LIN_PAD`` of their
     width); the stance foot's world position is build data too (it matters only to specs over
     ``foot_x``, ``foot_y``: the stones). :meth:`holds` says whether new data stays within them
-    (else the backend builds a new program)."""
+    (else the backend builds a new program). A snapshot of the loop leaves it out (cvxpy's
+    problems do not survive a deep copy); the backend rebuilds it from ``built_from``."""
+
+    #: left out of a snapshot's capture (stlc.sim.snapshot), rebuilt on use
+    snapshot_rebuilt = True
 
     def __init__(self, backend: Backend, x: np.ndarray, ref: np.ndarray, origin: np.ndarray,
                  at: dict) -> None:  # fmt: skip

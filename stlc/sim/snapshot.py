@@ -106,15 +106,17 @@ def is_object(value: Any) -> bool:
 
 
 def capture(obj: Any, seen: set[int] | None = None) -> _Object:
-    """The state of ``obj``: its attributes deep-copied, resources (and dicts of them) left
-    out, mutable stlc objects captured recursively (each object once: ``seen`` holds those
-    already taken)."""
+    """The state of ``obj``: its attributes deep-copied, resources (and dicts of them) and
+    objects whose class sets ``snapshot_rebuilt`` (caches their owner rebuilds) left out,
+    mutable stlc objects captured recursively (each object once: ``seen`` holds those already
+    taken)."""
     seen = set() if seen is None else seen
     seen.add(id(obj))
     resources = _resource_types()
     out = _Object()
     for name, value in vars(obj).items():
         if (isinstance(value, resources) or (callable(value) and not is_object(value))
+                or getattr(type(value), "snapshot_rebuilt", False)
                 or (isinstance(value, dict) and value
                     and all(isinstance(v, resources) for v in value.values()))):  # fmt: skip
             continue

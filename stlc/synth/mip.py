@@ -9,7 +9,11 @@ the branch-and-bound is a search for good solutions; with rho free no node is ev
 infeasible and nothing is pruned. ``strategy="satisfy"`` first requires rho >= 0 (or the
 best known lower bound, see below) and falls back to the least-violating plan (rho free)
 only when that is infeasible; ``"direct"`` solves the least-violating problem at once.
-``"auto"`` (the default) is the faster one measured for the problem class (:data:`AUTO`).
+``"target"`` (max robustness, no cost and no satisfying incumbent; else it is
+``"satisfy"``) first solves the LP relaxation and requires rho within the solvers' gap of its
+bound, so that the first plan found is optimal and every node that cannot reach the bound is
+pruned; where the bound is not tight that MILP is infeasible and satisfy-first follows.
+``"auto"`` (the default) is the fastest one measured for the problem class (:data:`AUTO`).
 
 **Incumbents.** ``warm_start`` (a Plan, ``{"u": inputs (T + 1, m)}`` or ``"smooth"``: the
 smooth backend's plan of the same problem, solved first) is rolled out from x0 and handed to
@@ -30,7 +34,7 @@ import numpy as np
 
 from stlc.backends.mip import ENCODINGS, compile_mip
 from stlc.errors import DataError
-from stlc.synth.mip_solvers import SOLVERS, SolveOutcome, run
+from stlc.synth.mip_solvers import DEFAULT_ABS_GAP, DEFAULT_REL_GAP, SOLVERS, SolveOutcome, run
 from stlc.synth.problem import Cost, LinearSystem, Plan, PlanProblem
 
 _INF = float("inf")
@@ -40,21 +44,29 @@ PLAN_OPTIONS = ("encoding", "big_m", "linearize_at", "verbose", "solver_options"
                 "warm_start")  # fmt: skip
 
 #: The strategies (module docstring).
-STRATEGIES = ("auto", "satisfy", "direct")
+STRATEGIES = ("auto", "target", "satisfy", "direct")
 
 #: Problem class (the cost: "none", "l1", "quadratic") -> (solver, strategy) of ``"auto"``,
 #: from the measurements of docs/mip.md (bench/mip.py, bench/stlpy_compare.py): SCIP (without
 #: separation rounds, mip_solvers.SCIP_PARAMS) took 1.7-8x less CPU than HiGHS on every
 #: benchmark MILP with and without the L1 cost, satisfy-first a little less than direct with
-#: it. A MIQP only SCIP solves; its strategy is unmeasured and stays direct.
+#: it; without a cost the LP bound's target was the fastest on 8 of 10 benchmark MILPs (1.3-4x
+#: less than satisfy-first at T >= 20). A MIQP only SCIP solves; its strategy is unmeasured
+#: and stays direct.
 AUTO: dict[str, tuple[str, str]] = {
-    "none": ("SCIP", "satisfy"),
+    "none": ("SCIP", "target"),
     "l1": ("SCIP", "satisfy"),
     "quadratic": ("SCIP", "direct"),
 }
 
 #: Slack below a known lower bound of rho when it is imposed (rounding in the solver's rows).
 BOUND_SLACK = 1e-9
+
+
+def _target_gap(bound: float) -> float:
+    """How far below the LP bound ``strategy="target"`` asks rho to be: the solvers'
+    optimality gap, so that the first plan found is optimal."""
+    return max(DEFAULT_ABS_GAP, DEFAULT_REL_GAP * abs(bound))
 
 
 def reachable_bounds(
@@ -323,22 +335,43 @@ def solve(problem: PlanProblem) -> Plan:
         info["path"].append(f"{label}{bound}: {out.status}")
         return out, built
 
-    satisfy = strategy == "satisfy" and not enc.static and floor < 0
-    out, built = attempt(max(floor, 0.0) if satisfy else floor,
-                         "satisfy" if satisfy else "solve", problem.time_limit)  # fmt: skip
-    solve_time, compile_time = out.solve_time, out.compile_time
-    message = out.message
-    if satisfy and out.status == "infeasible":
-        remaining = problem.time_limit
-        if remaining is not None:
-            remaining = max(remaining - solve_time, 1e-3)
-        first = message
-        out, _ = attempt(floor, "least-violating", remaining)
+    # the lower bounds on rho to try in turn, each only while the ones before are infeasible
+    chain: list[tuple[float, str]] = []
+    solve_time = compile_time = cpu_time = 0.0
+    bound = None
+    if strategy == "target" and kind == "none" and not enc.static and floor < 0:
+        relaxed = run(cp.Problem(cp.Maximize(enc.rho), constraints + enc.constraints), "HIGHS",
+                      problem.time_limit, verbose, relax=True)  # fmt: skip
+        solve_time, compile_time = relaxed.solve_time, relaxed.compile_time
+        cpu_time = relaxed.info.get("solve_cpu_time", 0.0)
+        bound = float(enc.rho.value) if relaxed.status == "optimal" else None
+        info["lp_bound"] = bound
+        info["path"].append(f"LP relaxation: {relaxed.status}"
+                            + ("" if bound is None else f", rho <= {bound:.6g}"))  # fmt: skip
+        if bound is not None and bound - _target_gap(bound) > max(floor, 0.0):
+            chain.append((bound - _target_gap(bound), "target"))
+    if (strategy in ("satisfy", "target") and not enc.static and floor < 0
+            and (bound is None or bound >= 0)):  # fmt: skip
+        chain.append((0.0, "satisfy"))
+    chain.append((floor, "least-violating" if any(g == "satisfy" for _, g in chain) or
+                  (bound is not None and bound < 0) else "solve"))  # fmt: skip
+    limit = problem.time_limit
+    why = "" if bound is None or bound >= 0 else f"its LP relaxation reaches rho <= {bound:.6g}"
+    for rho_lb, label in chain:
+        remaining = None if limit is None else max(limit - solve_time, 1e-3)
+        out, built = attempt(rho_lb, label, remaining)
         solve_time += out.solve_time
         compile_time += out.compile_time
-        message = (f"no plan satisfies the spec ({first}); least-violating plan: "
-                   f"{out.message}")  # fmt: skip
+        cpu_time += out.info.get("solve_cpu_time", 0.0)
+        if label == "satisfy":
+            why = out.message
+        if out.status != "infeasible":
+            break
+    message = out.message
+    if label == "least-violating":
+        message = f"no plan satisfies the spec ({why}); least-violating plan: {message}"
     info.update(out.info)
+    info["solve_cpu_time"] = cpu_time  # every solve of the chain, as solve_time
     info["cvxpy_compile_time"] = compile_time
     plan = Plan(
         status=out.status,

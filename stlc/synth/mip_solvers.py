@@ -317,17 +317,20 @@ def run(
     verbose: bool = False,
     solver_options: Mapping[str, Any] | None = None,
     start: Mapping[cp.Variable, Any] | None = None,
+    relax: bool = False,
 ) -> SolveOutcome:
     """Solve ``problem`` with ``solver`` ("HIGHS" or "SCIP"); variable values are set when a
     solution exists. ``start`` maps variables to values of a MIP start (any subset: the
-    solver completes or rejects it). Never raises for a solver failure: the outcome's status
-    says it."""
+    solver completes or rejects it). ``relax`` solves the LP relaxation (integrality
+    dropped). Never raises for a solver failure: the outcome's status says it."""
     start_t = time.perf_counter()
     try:
         data, chain, inverse = problem.get_problem_data(
             solver, ignore_dpp=not problem.parameters()
         )
         form = _Standard.of(data)
+        if relax:
+            form.integer = form.integer[:0]
         columns = _start_columns(data, start or {})
     except cp.error.SolverError as err:
         return SolveOutcome("error", f"{solver} cannot take this problem: {err}")
