@@ -50,9 +50,9 @@ STRATEGIES = ("auto", "target", "satisfy", "direct")
 #: from the measurements of docs/mip.md (bench/mip.py, bench/stlpy_compare.py): SCIP (without
 #: separation rounds, mip_solvers.SCIP_PARAMS) took 1.7-8x less CPU than HiGHS on every
 #: benchmark MILP with and without the L1 cost, satisfy-first a little less than direct with
-#: it; without a cost the LP bound's target was the fastest on 8 of 10 benchmark MILPs (1.3-4x
-#: less than satisfy-first at T >= 20). A MIQP only SCIP solves; its strategy is unmeasured
-#: and stays direct.
+#: it; without a cost the LP bound's target took 1.7-4.6x less than satisfy-first on the
+#: benchmark MILPs at T >= 20 (7-15 % more on stlpy's two, where both need one node). A MIQP
+#: only SCIP solves; its strategy is unmeasured and stays direct.
 AUTO: dict[str, tuple[str, str]] = {
     "none": ("SCIP", "target"),
     "l1": ("SCIP", "satisfy"),
@@ -353,10 +353,10 @@ def solve(problem: PlanProblem) -> Plan:
     if (strategy in ("satisfy", "target") and not enc.static and floor < 0
             and (bound is None or bound >= 0)):  # fmt: skip
         chain.append((0.0, "satisfy"))
-    chain.append((floor, "least-violating" if any(g == "satisfy" for _, g in chain) or
-                  (bound is not None and bound < 0) else "solve"))  # fmt: skip
+    unsatisfiable = bound is not None and bound < 0  # the LP says no plan satisfies the spec
+    chain.append((floor, "least-violating" if chain or unsatisfiable else "solve"))
     limit = problem.time_limit
-    why = "" if bound is None or bound >= 0 else f"its LP relaxation reaches rho <= {bound:.6g}"
+    why = f"its LP relaxation reaches rho <= {bound:.6g}" if unsatisfiable else ""
     for rho_lb, label in chain:
         remaining = None if limit is None else max(limit - solve_time, 1e-3)
         out, built = attempt(rho_lb, label, remaining)
