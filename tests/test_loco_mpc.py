@@ -7,12 +7,13 @@ import numpy as np
 import pytest
 
 from stlc.loco.alip import RomAlipPlanner
-from stlc.loco.mpc import StlMpc, first_step_bounds, rollout, shift_plan
+from stlc.loco.mpc import StlMpc
 from stlc.loco.riemannian import RiemannianBox
 from stlc.loco.rom import GaitParams, NominalGait, Stance, mirror, reset, taylor_step
 from stlc.loco.romsim import simulate
 from stlc.loco.specs import REACH_MARGIN, footholds_on_stones, load_specs, spec_params
 from stlc.loco.stones import Stones, foothold_sequence
+from stlc.loco.warm_start import first_step_bounds, rollout, shift_plan
 
 GAIT = GaitParams()
 NOM = NominalGait.of(GAIT)

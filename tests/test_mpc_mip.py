@@ -9,9 +9,10 @@ import pytest
 
 from stlc.core import NUMPY_FUNCTIONS, Apply, Num, Pred, Signal, eval_expr
 from stlc.formula import Formula
-from stlc.loco.mpc import StlMpc, first_step_bounds, retime
+from stlc.loco.mpc import StlMpc
 from stlc.loco.mpc_mip import _Data, linear_predicates
 from stlc.loco.rom import NominalGait, Stance, swing_profile
+from stlc.loco.warm_start import first_step_bounds, retime
 from tests.strategies import SIGNALS
 from tests.test_loco_mpc import _assert_rom_plan, _rho_by_hand
 

@@ -53,9 +53,10 @@ from stlc.loco.alip import RomAlipPlanner
 from stlc.loco.mpc_problem import MpcBackend, MpcProblem
 from stlc.loco.plan import LocoPlan
 from stlc.loco.riemannian import Margins, RiemannianBox
-from stlc.loco.rom import N_STATE, GaitParams, Stance, discrete_matrices, reset
+from stlc.loco.rom import N_STATE, GaitParams, Stance, reset
 from stlc.loco.specs import DEFAULT_SPECS, REACH_MARGIN, STONE_SPECS, bind_spec
 from stlc.loco.stones import Stones
+from stlc.loco.warm_start import first_step_bounds, shift_plan
 
 #: Backend name -> module with a ``Backend(problem: MpcProblem)`` class (an MpcBackend).
 BACKENDS = {"smooth": "stlc.loco.mpc_smooth", "mip": "stlc.loco.mpc_mip"}
@@ -65,109 +66,6 @@ COLLISION_FORMS = ("linear", "exact")
 
 #: The collision threshold eps of constraint (7) (m), the paper's value.
 COLLISION_EPS = 0.03
-
-_FLIP_U = np.array([1.0, -1.0, 1.0])
-
-
-def first_step_bounds(
-    elapsed: float, gait: GaitParams, bounds: tuple[float, float]
-) -> tuple[float, float]:
-    """Bounds on T^0, the remaining time of the current step, after ``elapsed`` seconds.
-
-    The step must last between T_min and T_max in all: T^0 in [T_min - elapsed, T_max -
-    elapsed], and at least half a nominal knot (a touchdown cannot be planned for now). A step
-    already longer than T_max may still end within half a knot.
-    """
-    floor = gait.dt_nom / 2
-    lo, hi = max(bounds[0] - elapsed, floor), max(bounds[1] - elapsed, floor)
-    return lo, hi
-
-
-def rollout(x: np.ndarray, u: np.ndarray, T: np.ndarray, gait: GaitParams) -> np.ndarray:
-    """(S, K+1, 9) knot states of the MPC's model (Taylor knots, resets) from ``x`` under the
-    inputs ``u`` (S, K, 3) and durations ``T``: a guess that satisfies eq. 5-6 exactly."""
-    S, K = u.shape[0], u.shape[1]
-    xs = np.empty((S, K + 1, N_STATE))
-    for j in range(S):
-        A, B = discrete_matrices(float(T[j]), gait)
-        xs[j, 0] = x if j == 0 else reset(xs[j - 1, K])
-        for k in range(K):
-            xs[j, k + 1] = A @ xs[j, k] + B @ u[j, k]
-    return xs
-
-
-def shift_plan(
-    prev: LocoPlan,
-    x: np.ndarray,
-    stance: Stance,
-    elapsed: float,
-    bounds0: tuple[float, float],
-    gait: GaitParams,
-) -> LocoPlan | None:
-    """The previous plan moved to the present: the warm start of a re-solve and the fallback.
-
-    The previous plan's footholds are kept. Within the same step, segment 0's swing path is
-    resampled from ``elapsed`` on; after a touchdown the segments move up by one and the last
-    one repeats the previous last step mirrored to the other leg (one period of the gait
-    later). Each swing path is then blended (linearly over its knots, its touchdown point
-    fixed) to start where the foot is: at the measured position, or where the previous touchdown
-    left it. The CoM is rolled out from the measured state under these swing velocities
-    (:func:`rollout`), so the guess satisfies eq. 5-6 exactly. None when the previous plan does
-    not reach the present (another stance leg, or time ran back).
-    """
-    K, S = prev.knots, prev.n_segments
-    sw, Ts = prev.x[..., 6:9].copy(), prev.T.copy()
-    origin = prev.origin.copy()
-    if stance is prev.stance[0] and elapsed >= prev.elapsed - 1e-9:
-        tau, legs = elapsed - prev.elapsed, prev.stance
-    elif S > 1 and stance is prev.stance[1]:
-        tau, legs = elapsed, (*prev.stance[1:], prev.stance[-1].other)
-        origin = origin + prev.footholds[1]
-        sw = np.concatenate([sw[1:], (sw[-1] * _FLIP_U)[None]])
-        Ts = np.append(Ts[1:], Ts[-1])
-        # Nothing in the specs reads where the old plan's last step landed (nothing follows
-        # it), so the plan leaves that foot where it is; now a step follows it: aim both it
-        # and the new last step like the step before, mirrored (the periodic gait).
-        for j in range(max(S - 2, 1), S):
-            k = np.arange(K + 1)[:, None] / K
-            sw[j, :, :2] = sw[j, 0, :2] + k * (sw[j - 1, K, :2] * _FLIP_U[:2] - sw[j, 0, :2])
-    else:
-        return None
-    T_new = float(np.clip(Ts[0] - tau, *bounds0))
-    t_old = np.arange(K + 1) * Ts[0] / K
-    t_new = np.minimum(tau + np.arange(K + 1) * T_new / K, t_old[-1])
-    sw[0] = np.stack([np.interp(t_new, t_old, sw[0, :, i]) for i in range(3)], axis=1)
-    Ts[0] = T_new
-    fade = (1.0 - np.arange(K + 1) / K)[:, None]
-    for j in range(S):
-        start = x[6:9] if j == 0 else -sw[j - 1, K]
-        sw[j] += fade * (start - sw[j, 0])
-        sw[j, K, 2] = 0.0  # the guard
-    return _along(prev, x, sw, Ts, gait, stance=legs, elapsed=elapsed, origin=origin,
-                  status="shifted")  # fmt: skip
-
-
-def retime(plan: LocoPlan, x: np.ndarray, T: np.ndarray, gait: GaitParams) -> LocoPlan:
-    """``plan`` with the step durations ``T``: the same swing-foot knots (footholds, and each
-    path at the same knots), segment 0's pinned swing heights moved to their phase over the new
-    T^0 (:meth:`~stlc.loco.transcription.Knots.swing_height`), the inputs that move the foot
-    between the knots in the new time and the CoM rolled out from ``x`` (:func:`rollout`): the
-    MIP MPC's warm start for a candidate timing (it satisfies eq. 5-6 and 9 exactly)."""
-    T = np.asarray(T, dtype=float)
-    sw = plan.x[..., 6:9].copy()
-    pinned = np.array(plan.grid.pinned)
-    sw[0, pinned, 2] = plan.grid.swing_height(0, pinned, plan.elapsed, float(T[0]), gait)
-    return _along(plan, x, sw, T, gait, status="retimed")
-
-
-def _along(plan: LocoPlan, x: np.ndarray, sw: np.ndarray, T: np.ndarray, gait: GaitParams,
-           **changes: Any) -> LocoPlan:  # fmt: skip
-    """``plan`` with the swing-foot knots ``sw`` (S, K+1, 3) reached in the durations ``T``:
-    their inputs, and the CoM rolled out from ``x``; the optimiser's fields cleared."""
-    us = np.diff(sw, axis=1) / (T / plan.knots)[:, None, None]
-    return dataclasses.replace(plan, x=rollout(x, us, T, gait), u=us, T=T, rho=None,
-                               rho_check=None, solve_time=None, message="",
-                               **changes)  # fmt: skip
 
 
 class StlMpc:

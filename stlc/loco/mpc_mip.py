@@ -16,7 +16,7 @@ durations, the option ``timing`` says:
   search follows: each step's duration in turn is moved by each of ``T_offsets`` (default
   +/-0.05 s) from the best timing so far. Every candidate is linearised at the warm start (so
   that the program is re-used: only the dynamics' Parameters change) with the warm start
-  retimed (:func:`stlc.loco.mpc.retime`) as its MIP start, and it must beat the incumbent:
+  retimed (:func:`stlc.loco.warm_start.retime`) as its MIP start, and it must beat the incumbent:
   the objective rho - cost >= the incumbent's exact objective is a constraint (a Parameter),
   so a candidate that cannot is infeasible (pruned). The incumbent (best exact objective,
   starting from the warm start's) wins; the plan's T is its timing and its message says which
@@ -68,11 +68,11 @@ from stlc.backends.linearize import linearize
 from stlc.backends.mip import compile_mip
 from stlc.core import Expr, Node, Num, Pred, Signal, affine_form, formula_signals, signals_of
 from stlc.errors import DataError
-from stlc.loco.mpc import retime
 from stlc.loco.mpc_problem import MpcProblem, Result
 from stlc.loco.plan import LocoPlan
 from stlc.loco.rom import N_INPUT, N_STATE, Y_NAMES, discrete_matrices, mirror, reset
 from stlc.loco.transcription import CollisionLinearisation
+from stlc.loco.warm_start import retime
 from stlc.synth.mip import AUTO
 from stlc.synth.mip_solvers import SOLVERS, run
 
@@ -224,7 +224,7 @@ class Backend:
         timing: no bound), then, until the incumbent reaches ``timing_stop``, a coordinate
         search (each step's duration in turn moved by each of ``T_offsets`` from the best
         timing so far), each candidate linearised at the warm start, started from it retimed
-        (:func:`stlc.loco.mpc.retime`) and bounded by the incumbent's exact objective."""
+        (:func:`stlc.loco.warm_start.retime`) and bounded by the incumbent's exact objective."""
         lo = np.array([bounds0[0], *[self.problem.T_bounds[0]] * (self.S - 1)])
         hi = np.array([bounds0[1], *[self.problem.T_bounds[1]] * (self.S - 1)])
         guess = data.guess

@@ -73,9 +73,9 @@ class RomPlanner:
         return self._plan is not None and self._plan.status == "fallback"
 
     def continuation(self, est: RomEstimate) -> GaitReference | None:
-        """The last plan moved to the new step (:func:`stlc.loco.mpc.shift_plan`: its next
+        """The last plan moved to the new step (:func:`stlc.loco.warm_start.shift_plan`: its next
         step, the swing from the measured foot, the CoM from the measured state)."""
-        from stlc.loco.mpc import first_step_bounds, shift_plan
+        from stlc.loco.warm_start import first_step_bounds, shift_plan
 
         if self._plan is None:
             return None
