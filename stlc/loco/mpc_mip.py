@@ -314,6 +314,7 @@ class Backend:
             return True
         return bool(np.all(collision_values(collision, plan) >= self.problem.eps - 1e-6))
 
+
 class _Data(NamedTuple):
     """One solve's data: the measured state, the time elapsed, segment 0's stance foot (world),
     the warm start (the linearisation point) and its signals."""

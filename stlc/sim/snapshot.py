@@ -105,9 +105,18 @@ def is_object(value: Any) -> bool:
     return not (params is not None and params.frozen)
 
 
+def _left_out(value: Any, resources: tuple[type, ...]) -> bool:
+    """Whether a capture leaves ``value`` out: a resource, a dict of them, a callable that is
+    not an stlc object, or an object whose class sets ``snapshot_rebuilt`` (a cache its owner
+    rebuilds)."""
+    if isinstance(value, dict) and value:
+        return all(isinstance(v, resources) for v in value.values())
+    return (isinstance(value, resources) or (callable(value) and not is_object(value))
+            or getattr(type(value), "snapshot_rebuilt", False))  # fmt: skip
+
+
 def capture(obj: Any, seen: set[int] | None = None) -> _Object:
-    """The state of ``obj``: its attributes deep-copied, resources (and dicts of them) and
-    objects whose class sets ``snapshot_rebuilt`` (caches their owner rebuilds) left out,
+    """The state of ``obj``: its attributes deep-copied except those :func:`_left_out`,
     mutable stlc objects captured recursively (each object once: ``seen`` holds those already
     taken)."""
     seen = set() if seen is None else seen
@@ -115,10 +124,7 @@ def capture(obj: Any, seen: set[int] | None = None) -> _Object:
     resources = _resource_types()
     out = _Object()
     for name, value in vars(obj).items():
-        if (isinstance(value, resources) or (callable(value) and not is_object(value))
-                or getattr(type(value), "snapshot_rebuilt", False)
-                or (isinstance(value, dict) and value
-                    and all(isinstance(v, resources) for v in value.values()))):  # fmt: skip
+        if _left_out(value, resources):
             continue
         if is_object(value):
             if id(value) not in seen:
