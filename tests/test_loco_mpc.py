@@ -221,6 +221,28 @@ def test_collision_hook_holds_at_every_knot(backend):
     free = RomAlipPlanner(GAIT).solve(NOM.state(Stance.LEFT, 0.1), Stance.LEFT, 0.1)
     assert np.abs(free.x[..., 7]).max() > 0.25
 
+def test_a_collision_function_far_from_eps_leaves_the_plan_as_without_it():
+    """Linearised pairs farther than FAR above eps are not constrained, and when no pair is
+    that close the smooth backend solves its NLP without the rows: the plan is the one of the
+    same MPC without a collision function (to the solver's tolerance)."""
+    from stlc.loco import mpc_smooth
+
+    def g(x):
+        return ca.vertcat(5.0 + x[7], 5.0 - x[7])
+
+    x0 = NOM.state(Stance.LEFT, 0.1)
+    with_g = StlMpc(spec="mpc", collision=g)
+    backend = with_g._backend("mpc", Stance.LEFT)
+    assert backend.lin is not None and mpc_smooth.FAR < 5.0 - 0.3 - with_g.eps
+    rows, run = [], backend._run
+    backend._run = lambda args, with_rows=True: rows.append(with_rows) or run(args, with_rows)
+    plans = [with_g.solve(x0, Stance.LEFT, 0.1), StlMpc(spec="mpc").solve(x0, Stance.LEFT, 0.1)]
+    assert rows == [False]
+    assert plans[0].ok and plans[1].ok, (plans[0].message, plans[1].message)
+    np.testing.assert_allclose(plans[0].x, plans[1].x, atol=1e-6)
+    np.testing.assert_allclose(plans[0].T, plans[1].T, atol=1e-6)
+
+
 
 def test_bad_input_is_a_data_error(smooth):
     from stlc.errors import DataError

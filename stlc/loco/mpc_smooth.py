@@ -16,7 +16,12 @@ Constraint (7) comes in two forms (``MpcProblem.collision_form``):
   after the solve the exact g is evaluated on the plan, and while it is violated by more than
   :data:`COLLISION_TOL` the NLP is solved again linearised at that plan (at most
   :data:`RELINEARISATIONS` times; a plan still violating it is not kept). Sequential
-  linearisation of the constraint only: the robustness and the dynamics stay exact.
+  linearisation of the constraint only: the robustness and the dynamics stay exact. A pair
+  farther than :data:`FAR` above eps at the linearisation point is not constrained in that
+  solve, and when no pair is that close (nominal walking, most pushes) the solve uses the same
+  NLP built without the rows: free rows cost IPOPT as much as bound ones (measured on 287
+  re-solves captured in MuJoCo, N = 2, 192 rows: 10.5 against 7.2 ms an iteration, the same
+  8 iterations).
 - ``"exact"``: g itself in the NLP. Measured (the shipped MLPs, N = 2, 31 knots): the SX
   expansion of six 2 x 24 tanh networks per knot and their exact Hessian cost ~20 ms of Hessian
   and ~12 ms of Jacobian per IPOPT iteration, 0.3 s a re-solve (7 iterations) against 33 ms
@@ -159,8 +164,14 @@ class Backend:
         # then. Measured: a second BLAS thread only spins on these small KKT systems (the same
         # wall time at twice the CPU time), so one is the default; set it to override.
         os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-        nlp = {"x": w, "p": p, "f": objective, "g": G}
-        self.solver = ipopt.nlpsol("stl_mpc", nlp, {**IPOPT_OPTIONS, **problem.options})
+        options = {**IPOPT_OPTIONS, **problem.options}
+        # the NLP, keyed by whether the rows of (7) are in, and for the linear form the same
+        # NLP without them (see the module docstring)
+        full = ipopt.nlpsol("stl_mpc", {"x": w, "p": p, "f": objective, "g": G}, options)
+        self._nlps = {True: full, False: full}
+        if self.lin is not None:
+            free = {"x": w, "p": p, "f": objective, "g": ca.vertcat(*eq)}
+            self._nlps[False] = ipopt.nlpsol("stl_mpc_free", free, options)
         self.rho_fn = ca.Function("rho", [w, p], [rho])
         # the lifted variables' values at a point of the base variables (a consistent start)
         self.lift_fn = ca.Function("lift", [base, p], [lifted.values])
@@ -211,24 +222,28 @@ class Backend:
         messages = []
         for attempt in range(RELINEARISATIONS + 1 if self.lin is not None else 1):
             p, lbg = self._params(head, self.k, at)
+            rows = bool(np.isfinite(lbg[self.n_eq:]).any())
             args = {"x0": self._start(base, p), "p": p, "lbx": lbx, "ubx": ubx,
                     "lbg": lbg, "ubg": self.ubg}  # fmt: skip
+            if not rows:
+                args["lbg"], args["ubg"] = lbg[: self.n_eq], self.ubg[: self.n_eq]
             if self._lam is not None and (continuing or attempt > 0):
-                args["lam_x0"], args["lam_g0"] = self._lam
-            sol, kept, message = self._run(args)
+                args["lam_x0"], args["lam_g0"] = self._lam[0], self._lam[1][: args["lbg"].size]
+            sol, kept, message = self._run(args, rows)
             if kept is None:  # k-continuation: the soft k = 1 problem first, then k from it
                 soft_p = self._params(head, CONTINUATION_K, at)[0]
-                soft = self._run({**args, "p": soft_p, "x0": self._start(base, soft_p)})[0]
+                soft = self._run({**args, "p": soft_p, "x0": self._start(base, soft_p)}, rows)[0]
                 retry_start = self._start(ipopt.primal(soft)[:n_base], p)
-                sol, kept, retry = self._run({**args, "x0": retry_start})
+                sol, kept, retry = self._run({**args, "x0": retry_start}, rows)
                 message += f"; after k = {CONTINUATION_K:g} first: {retry}"
             messages.append(message)
             w = ipopt.primal(sol)
             if kept is None or not np.all(np.isfinite(w)):
                 self._lam = None
                 return Result(None, "; ".join(messages))
-            self._lam = (np.asarray(sol["lam_x"]).reshape(-1),
-                         np.asarray(sol["lam_g"]).reshape(-1))  # fmt: skip
+            lam_g = np.zeros(self.ubg.size)  # the rows left out have no multipliers
+            lam_g[: np.asarray(sol["lam_g"]).size] = np.asarray(sol["lam_g"]).reshape(-1)
+            self._lam = (np.asarray(sol["lam_x"]).reshape(-1), lam_g)
             xs, us, Ts = self._unpack(w)
             violation = self._violation(xs)
             if violation <= COLLISION_TOL:
@@ -266,11 +281,13 @@ class Backend:
         values = self.lin(xs)[0]
         return float(max(self.eps - values.min(), 0.0))
 
-    def _run(self, args: dict[str, Any]) -> tuple[Any, str | None, str]:
-        """One IPOPT call: (solution, kept status or None, message)."""
-        sol = self.solver(**args)
+    def _run(self, args: dict[str, Any], rows: bool = True) -> tuple[Any, str | None, str]:
+        """One IPOPT call of the NLP with or without the rows of (7): (solution, kept status
+        or None, message)."""
+        solver = self._nlps[rows]
+        sol = solver(**args)
         g = np.asarray(sol["g"], dtype=float).reshape(-1)
-        out = ipopt.outcome(self.solver, [(args["lbg"], g, self.ubg)])
+        out = ipopt.outcome(solver, [(args["lbg"], g, args["ubg"])])
         status = out.plan_status(FEASIBILITY_TOL)
         if status not in ("optimal", "feasible"):
             status = "feasible" if out.feasible(FEASIBILITY_TOL) else None
