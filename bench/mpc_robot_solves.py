@@ -12,7 +12,8 @@ same time (one per core), so that both see the same machine.
     PYTHONPATH=. python bench/mpc_robot_solves.py capture --out out/solves/nominal.pkl
     PYTHONPATH=. python bench/mpc_robot_solves.py capture --push 80@90:0.5 --out out/solves/p80.pkl
     PYTHONPATH=. python bench/mpc_robot_solves.py replay out/solves/nominal.pkl out/solves/p80.pkl
-    PYTHONPATH=. python bench/mpc_robot_solves.py replay out/solves/*.pkl --ipopt mu_strategy=monotone
+    PYTHONPATH=. python bench/mpc_robot_solves.py replay out/solves/*.pkl \
+        --ipopt mu_strategy=monotone
 """
 
 from __future__ import annotations

@@ -233,7 +233,7 @@ def test_a_collision_function_far_from_eps_leaves_the_plan_as_without_it():
     x0 = NOM.state(Stance.LEFT, 0.1)
     with_g = StlMpc(spec="mpc", collision=g)
     backend = with_g._backend("mpc", Stance.LEFT)
-    assert backend.lin is not None and mpc_smooth.FAR < 5.0 - 0.3 - with_g.eps
+    assert backend.lin is not None and 5.0 - 0.3 - with_g.eps > mpc_smooth.FAR
     rows, run = [], backend._run
     backend._run = lambda args, with_rows=True: rows.append(with_rows) or run(args, with_rows)
     plans = [with_g.solve(x0, Stance.LEFT, 0.1), StlMpc(spec="mpc").solve(x0, Stance.LEFT, 0.1)]
