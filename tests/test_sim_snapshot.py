@@ -99,6 +99,8 @@ def test_the_stl_mpc_memory_is_captured():
     # the specs (Formulas, which keep the monitor's compiled predicates) are resources, and
     # the state pickles (the snapshot cache)
     assert first.formulas and "formulas" not in state
+    # nor the NLPs (CasADi functions, in a dict by kind): the backends rebuild them
+    assert all("_nlps" not in b for b in state["_backends"].values())
     pickle.loads(pickle.dumps(state))
     second = StlMpc(backend="smooth", gait=gait)
     assert second._backends == {}

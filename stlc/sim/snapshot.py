@@ -106,11 +106,12 @@ def is_object(value: Any) -> bool:
 
 
 def _left_out(value: Any, resources: tuple[type, ...]) -> bool:
-    """Whether a capture leaves ``value`` out: a resource, a dict of them, a callable that is
-    not an stlc object, or an object whose class sets ``snapshot_rebuilt`` (a cache its owner
-    rebuilds)."""
+    """Whether a capture leaves ``value`` out: a resource, a callable that is not an stlc
+    object, an object whose class sets ``snapshot_rebuilt`` (a cache its owner rebuilds), or a
+    dict of such values (the smooth MPC's solvers by kind: deep-copied, CasADi would serialise
+    each NLP, 138 MB a snapshot)."""
     if isinstance(value, dict) and value:
-        return all(isinstance(v, resources) for v in value.values())
+        return all(_left_out(v, resources) for v in value.values())
     return (isinstance(value, resources) or (callable(value) and not is_object(value))
             or getattr(type(value), "snapshot_rebuilt", False))  # fmt: skip
 
