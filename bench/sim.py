@@ -21,7 +21,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import mujoco
 
 from stlc.loco.rom import GaitParams
-from stlc.sim import episode, estimator, ik, wbc
+from stlc.sim import checks, episode, estimator, ik, wbc
 from stlc.sim.alip import AlipPlanner
 from stlc.sim.episode import EpisodeConfig, run_episode
 from stlc.sim.scene import Scene
@@ -52,8 +52,8 @@ PATCHES = [  # (owner, attribute, label): the parts of the loop that get a timer
     (AlipPlanner, "plan", "ALIP plan"),
     (wbc.WholeBodyController, "torques", "whole-body control (incl. IK)"),
     (ik.CassieIK, "leg", "  of which swing IK"),
-    (episode._Checks, "self_collision", "self-collision check"),
-    (episode._Checks, "joint_limit", "joint-limit check"),
+    (checks.Checks, "self_collision", "self-collision check"),
+    (checks.Checks, "joint_limit", "joint-limit check"),
     (episode, "_row", "logging"),
 ]
 
