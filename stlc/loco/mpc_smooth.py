@@ -281,7 +281,7 @@ class Backend:
         values = self.lin(xs)[0]
         return float(max(self.eps - values.min(), 0.0))
 
-    def _run(self, args: dict[str, Any], rows: bool = True) -> tuple[Any, str | None, str]:
+    def _run(self, args: dict[str, Any], rows: bool) -> tuple[Any, str | None, str]:
         """One IPOPT call of the NLP with or without the rows of (7): (solution, kept status
         or None, message)."""
         solver = self._nlps[rows]
