@@ -23,11 +23,13 @@ import ast
 import copy
 import pickle
 import re
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
+from stlc.errors import DataError, StlcError
 from stlc.loco.collision import CollisionModel
 from stlc.loco.mpc import StlMpc
 from stlc.loco.push import Push
@@ -63,8 +65,26 @@ def capture(push: Push | None, duration: float, latency: float, out: Path) -> No
           f"{1e3 * np.median(cpu):.1f} ms; wrote {out}")  # fmt: skip
 
 
+def load(path: Path) -> list[dict]:
+    """The solves stored by ``capture`` in ``path``."""
+    try:
+        solves = pickle.loads(path.read_bytes())
+    except (OSError, pickle.UnpicklingError, EOFError) as err:
+        raise DataError(f"{path}: not a capture of this script ({err})") from None
+    if not (isinstance(solves, list) and all(isinstance(s, dict) and "plan" in s for s in solves)):
+        raise DataError(f"{path}: not a capture of this script")
+    return solves
+
+
+def push_argument(text: str) -> Push:
+    try:
+        return Push.parse(text)
+    except StlcError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
 def replay(paths: list[Path], ipopt: dict) -> None:
-    solves = [s for p in paths for s in pickle.loads(p.read_bytes())]
+    solves = [s for p in paths for s in load(p)]
     gait = EpisodeConfig(controller="rom-smooth-mpc", speed=SPEED).gait(Scene().robot.mass)
     mpc = StlMpc(backend="smooth", gait=gait, collision=CollisionModel.load(), options=ipopt)
     mpc.prepare()
@@ -100,7 +120,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="command", required=True)
     c = sub.add_parser("capture", help="run one MuJoCo episode and store its solves")
-    c.add_argument("--push", type=Push.parse, help="F@DEG:S (default: none, a nominal walk)")
+    c.add_argument("--push", type=push_argument, help="F@DEG:S (default: none, a nominal walk)")
     c.add_argument("--duration", type=float, default=5.0)
     c.add_argument("--latency", type=float, default=0.03, help="fixed planning latency (s)")
     c.add_argument("--out", type=Path, required=True)
@@ -123,4 +143,8 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except StlcError as err:
+        print(f"error: {err}", file=sys.stderr)
+        sys.exit(1)
