@@ -331,3 +331,49 @@ def test_mip_start_rejects_bad_signals():
         enc.start({"x": np.zeros(3)})
     with pytest.raises(DataError, match="not finite"):
         enc.start({"x": np.array([0.0, np.nan, 0.0, 0.0])})
+
+
+def _knapsack() -> tuple[cp.Problem, cp.Variable]:
+    """max value of picked items (binaries z) under a weight cap, with an L1 cost on a
+    continuous y tied to the picks (cvxpy adds auxiliary columns for |y|)."""
+    z, y = cp.Variable(6, boolean=True), cp.Variable(6)
+    w, v = np.array([3.0, 4, 5, 6, 2, 7]), np.array([4.0, 5, 7, 8, 3, 9])
+    problem = cp.Problem(cp.Maximize(v @ z - 0.1 * cp.norm1(y)),
+                         [w @ z <= 12, y >= z - 0.5, y <= 2])  # fmt: skip
+    return problem, z
+
+
+def test_a_start_of_the_integers_is_completed_by_the_lp_over_the_rest():
+    from stlc.synth.mip_solvers import _completed, _Standard, _start_columns
+
+    problem, z = _knapsack()
+    data = problem.get_problem_data("SCIP")[0]
+    form = _Standard.of(data)
+    picks = np.array([1.0, 1, 1, 0, 0, 0])  # weight 12: feasible, not optimal
+    partial = _start_columns(data, {z: picks})
+    assert partial[0].size < form.c.size  # y and cvxpy's columns for |y| are left out
+    cols, x = _completed(form, partial)
+    assert cols.size == form.c.size
+    rows = form.n_eq + form.n_leq
+    ax = form.A[:rows] @ x
+    assert np.allclose(ax[: form.n_eq], form.b[: form.n_eq], atol=1e-7)
+    assert np.all(ax[form.n_eq :] <= form.b[form.n_eq : rows] + 1e-7)
+    assert set(partial[0]) == set(form.integer) and np.array_equal(x[partial[0]], picks)
+    # the LP's continuous part is the best one for those picks: y = z - 0.5 where z = 1
+    # (|y| = 0.5), y = 0 where z = 0; the objective (minimised: -value + cost) says so
+    assert float(form.c @ x) == pytest.approx(-(4 + 5 + 7) + 0.1 * 3 * 0.5, abs=1e-7)
+    # an infeasible pick (weight 25) is handed over as given
+    heavy = _start_columns(data, {z: np.ones(6)})
+    assert _completed(form, heavy)[0].size == heavy[0].size
+
+
+def test_scip_meta_settings_keep_the_optimum_and_a_bad_one_is_an_error():
+    problem, z = _knapsack()
+    base = run(problem, "SCIP")
+    best = problem.value
+    fast = run(problem, "SCIP", solver_options={"emphasis": "easycip", "heuristics": "off"},
+               start={z: np.array([1.0, 1, 1, 0, 0, 0])})  # fmt: skip
+    assert base.status == fast.status == "optimal"
+    assert problem.value == pytest.approx(best, abs=1e-6)
+    bad = run(problem, "SCIP", solver_options={"heuristics": "sometimes"})
+    assert bad.status == "error" and "no heuristics setting 'sometimes'" in bad.message

@@ -49,8 +49,8 @@ when the data leave the box the big-Ms were derived from (:meth:`Program.holds`)
 Options (``StlMpc(options=...)``): ``timing`` (above), ``T0_offsets`` (default
 ``T0_OFFSETS``, the fixed timing's), ``T_offsets``, ``timing_stop`` (the search's), ``encoding``
 (``"standard"``/``"reduced"``), ``time_limit`` (s, per MILP), ``solver`` (default
-``stlc.synth.mip.AUTO["l1"]``, SCIP: measured in docs/locomotion-mpc.md), ``solver_options``,
-``trust``.
+``stlc.synth.mip.AUTO["l1"]``, SCIP: measured in docs/locomotion-mpc.md), ``solver_options``
+(default :data:`SCIP_OPTIONS` for SCIP; given, they replace it), ``trust``.
 """
 
 from __future__ import annotations
@@ -114,6 +114,14 @@ FREE = 1e6
 _OPTIONS = ("T0_offsets", "timing", "T_offsets", "timing_stop", "encoding", "time_limit",
             "solver", "solver_options", "trust")  # fmt: skip
 
+#: SCIP's settings for the MPC's re-solves (``solver_options`` replaces them): SCIP's
+#: easy-instance emphasis and no primal heuristics, as the MIP start (completed by an LP,
+#: ``stlc.synth.mip_solvers``) is the incumbent. Measured on 80 MILPs captured from the ROM
+#: push episodes of bench/mpc_timing.py (N = 2): 106 ms median CPU a MILP against 156 ms with
+#: SCIP's defaults (201 ms before the start was completed), the same optima
+#: (docs/locomotion-mpc.md).
+SCIP_OPTIONS: dict[str, Any] = {"emphasis": "easycip", "heuristics": "off"}
+
 
 def _offsets(value: Any) -> tuple[float, ...]:
     """The option T_offsets, checked: nonzero finite durations (s)."""
@@ -160,7 +168,8 @@ class Backend:
         if self.solver not in SOLVERS:
             raise DataError(f"unknown MIP solver {self.solver!r} for the MIP MPC; choose one of "
                             f"{', '.join(SOLVERS)}")  # fmt: skip
-        self.solver_options = dict(options.get("solver_options", {}))
+        default = SCIP_OPTIONS if self.solver == "SCIP" else {}
+        self.solver_options = dict(options.get("solver_options", default))
         self.trust = options.get("trust", TRUST)
         self.T_full = float(np.clip(problem.gait.T_nom, *problem.T_bounds))
         self.R = reset(np.eye(N_STATE)).T  # reset(x) = R x

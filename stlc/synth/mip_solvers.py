@@ -49,6 +49,12 @@ DEFAULT_FEAS_TOL = 1e-9
 #: (stlc.commands.solving).
 SCIP_PARAMS: dict[str, Any] = {"separating/maxrounds": 0, "separating/maxroundsroot": 0,
                                "misc/catchctrlc": False}  # fmt: skip
+#: SCIP's meta-settings, accepted among SCIP's ``solver_options`` by these keys: ``emphasis``
+#: (a ``SCIP_PARAMEMPHASIS`` name, e.g. ``"easycip"``) and ``heuristics``, ``presolving``,
+#: ``separating`` (a ``SCIP_PARAMSETTING`` name: ``"default"``, ``"aggressive"``, ``"fast"``,
+#: ``"off"``). They are applied before the other parameters, so a parameter given by name
+#: overrides what a meta-setting chose.
+SCIP_META = ("emphasis", "heuristics", "presolving", "separating")
 
 
 @dataclass
@@ -203,6 +209,35 @@ def _highs_solve(
             "stats": stats}  # fmt: skip
 
 
+def _completed(form: _Standard, start: tuple) -> tuple:
+    """A MIP start completed to every column: when ``start`` (columns, values) fixes each
+    integer column but leaves others out (cvxpy's auxiliary variables), the LP over the rest
+    with the integers fixed (HiGHS) fills them in. SCIP would complete it with a sub-MIP (its
+    ``completesol`` heuristic: 110 of 147 ms of a MIP MPC MILP, docs/locomotion-mpc.md); the LP
+    takes ~15 ms. The start as given when it is complete, misses an integer or its LP has no
+    optimum (the solver then completes or rejects it)."""
+    cols, vals = start
+    n = form.c.size
+    given = np.full(n, np.nan)
+    given[cols] = vals
+    fixed = given[form.integer]
+    if cols.size == n or not cols.size or np.isnan(fixed).any():
+        return start
+    import highspy as hp
+
+    fixed = np.clip(np.round(fixed), form.lb[form.integer], form.ub[form.integer])
+    lp = _Standard(**{**vars(form), "integer": form.integer[:0],
+                      "lb": form.lb.copy(), "ub": form.ub.copy()})  # fmt: skip
+    lp.lb[form.integer] = lp.ub[form.integer] = fixed
+    h = _highs_model(lp, False)
+    h.setOptionValue("primal_feasibility_tolerance", DEFAULT_FEAS_TOL)
+    with _quiet(True):
+        h.run()
+    if h.getModelStatus() != hp.HighsModelStatus.kOptimal:
+        return start
+    return np.arange(n, dtype=np.int32), np.array(h.getSolution().col_value)
+
+
 def _finite(v: float) -> float | None:
     """A bound for SCIP: None for an infinite one."""
     return None if np.isinf(v) else float(v)
@@ -247,7 +282,7 @@ def _scip_solve(
 
     model = Model()
     model.hideOutput(not verbose)
-    model.setParams(opts)
+    _scip_settings(model, opts)
     n = form.c.size
     if not form.soc:  # a MILP: HiGHS writes it as MPS (vectorised), SCIP reads it
         with tempfile.TemporaryDirectory() as tmp:
@@ -262,7 +297,7 @@ def _scip_solve(
         xs = _scip_columns(model, form)
         _scip_rows(model, form, xs)
 
-    cols, vals = start
+    cols, vals = _completed(form, start) if not form.soc else start
     if cols.size:
         sol = model.createPartialSol() if cols.size < n else model.createSol()
         for j, v in zip(cols, vals, strict=True):
@@ -286,6 +321,27 @@ def _scip_solve(
         stats["lp_iterations"] = int(model.getNLPIterations())
     objective = float(model.getObjVal()) if has_solution else float("nan")
     return {"status": status, "x": x, "objective": objective, "stats": stats}
+
+
+def _scip_settings(model: Any, opts: dict[str, Any]) -> None:
+    """Apply SCIP's meta-settings (:data:`SCIP_META`) of ``opts``, then its parameters."""
+    import pyscipopt
+
+    params = dict(opts)
+    for key in SCIP_META:
+        if key not in params:
+            continue
+        value = str(params.pop(key))
+        kind = pyscipopt.SCIP_PARAMEMPHASIS if key == "emphasis" else pyscipopt.SCIP_PARAMSETTING
+        setting = getattr(kind, value.upper(), None)
+        if setting is None:
+            raise ValueError(f"SCIP has no {key} setting {value!r}")
+        if key == "emphasis":
+            model.setEmphasis(setting)
+        else:
+            getattr(model, {"heuristics": "setHeuristics", "presolving": "setPresolve",
+                            "separating": "setSeparating"}[key])(setting)  # fmt: skip
+    model.setParams(params)
 
 
 def _options(solver: str, time_limit: float | None, extra: dict[str, Any]) -> dict[str, Any]:
