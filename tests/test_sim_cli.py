@@ -122,3 +122,16 @@ def test_a_pushed_episode_stops_at_its_verdict_unless_full(tmp_path, capsys):
     assert main([*argv, "--full", "--out", str(tmp_path / "b")]) == 0
     full = json.loads((tmp_path / "b" / "summary.json").read_text())
     assert full["outcome"] == "recovered" and full["sim_time_s"] == pytest.approx(6.0)
+
+
+def test_report_of_several_tables_overlays_their_controllers(tmp_path, capsys):
+    from pathlib import Path
+
+    sim = Path(__file__).resolve().parents[1] / "docs/figures/sim"
+    folders = [str(sim / name) for name in ("grid_alip", "grid_smooth", "grid_mip")]
+    assert main(["report", *folders, "--out", str(tmp_path)]) == 0
+    printed = capsys.readouterr().out
+    for row in ("| alip | 432 | 77 |", "| rom-smooth-mpc | 432 | 44 |", "| rom-mip-mpc | 432 | 1 |"):
+        assert row in printed
+    assert main(["report", folders[0], str(tmp_path / "nowhere")]) == 1
+    assert "nowhere: no such results table" in capsys.readouterr().err
