@@ -4,7 +4,8 @@ cvxpy canonicalises the problem (``get_problem_data``, timed: part of the build;
 with Parameters keeps cvxpy's DPP cache, so a re-solve with new parameter values only
 re-applies them); the solver model is then built here from that standard form, with the
 solver's own API, so that a *MIP start* can be handed over (HiGHS ``setSolution``, SCIP
-``addSol``: any subset of the variables, which the solver completes) and the raw status read
+``addSol``: any subset of the variables, which the solver completes; for SCIP a subset that
+fixes every integer is completed here first, by an LP, :func:`_completed`) and the raw status read
 before cvxpy unpacks the solution. cvxpy's own ``Problem.solve`` raises on a solver failure,
 folds "time limit, no solution" into an error and cannot pass a MIP start to either solver.
 
