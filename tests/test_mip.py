@@ -377,3 +377,34 @@ def test_scip_meta_settings_keep_the_optimum_and_a_bad_one_is_an_error():
     assert problem.value == pytest.approx(best, abs=1e-6)
     bad = run(problem, "SCIP", solver_options={"heuristics": "sometimes"})
     assert bad.status == "error" and "no heuristics setting 'sometimes'" in bad.message
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(0, 2**32 - 1))
+def test_a_completed_start_gives_scip_the_same_optimum(seed):
+    """Random small MILPs with an L1 cost (cvxpy's auxiliary columns are not in the start):
+    SCIP from the completed start reaches the optimum of SCIP without a start, and the start
+    handed over is feasible with the given integers."""
+    from stlc.synth.mip_solvers import _completed, _Standard, _start_columns
+
+    rng = np.random.default_rng(seed)
+    z, y = cp.Variable(5, boolean=True), cp.Variable(4)
+    A, b = rng.normal(size=(3, 4)), rng.normal(size=3)
+    cost = rng.uniform(0.1, 1.0, 5) @ z + cp.norm1(A @ y - b)
+    constraints = [cp.sum(z) >= 2, y <= 3 * z[:4], y >= -3 * z[:4]]
+    problem = cp.Problem(cp.Minimize(cost), constraints)
+    assert run(problem, "SCIP").status == "optimal"
+    best = problem.value
+    picks = np.ones(5)  # always feasible: every y free within +/- 3
+    data = problem.get_problem_data("SCIP")[0]
+    form = _Standard.of(data)
+    cols, x = _completed(form, _start_columns(data, {z: picks}))
+    assert cols.size == form.c.size
+    rows = form.n_eq + form.n_leq
+    ax = form.A[:rows] @ x
+    assert np.allclose(ax[: form.n_eq], form.b[: form.n_eq], atol=1e-7)
+    assert np.all(ax[form.n_eq :] <= form.b[form.n_eq : rows] + 1e-7)
+    out = run(problem, "SCIP", start={z: picks},
+              solver_options={"emphasis": "easycip", "heuristics": "off"})  # fmt: skip
+    assert out.status == "optimal" and out.info["start_given"]
+    assert problem.value == pytest.approx(best, rel=1e-4, abs=1e-6)
