@@ -344,7 +344,7 @@ def _knapsack() -> tuple[cp.Problem, cp.Variable]:
 
 
 def test_a_start_of_the_integers_is_completed_by_the_lp_over_the_rest():
-    from stlc.synth.mip_solvers import _completed, _Standard, _start_columns
+    from stlc.synth.mip_solvers import _completed, _highs_model, _Standard, _start_columns
 
     problem, z = _knapsack()
     data = problem.get_problem_data("SCIP")[0]
@@ -352,7 +352,7 @@ def test_a_start_of_the_integers_is_completed_by_the_lp_over_the_rest():
     picks = np.array([1.0, 1, 1, 0, 0, 0])  # weight 12: feasible, not optimal
     partial = _start_columns(data, {z: picks})
     assert partial[0].size < form.c.size  # y and cvxpy's columns for |y| are left out
-    cols, x = _completed(form, partial)
+    cols, x = _completed(form, partial, _highs_model(form, False))
     assert cols.size == form.c.size
     rows = form.n_eq + form.n_leq
     ax = form.A[:rows] @ x
@@ -364,7 +364,7 @@ def test_a_start_of_the_integers_is_completed_by_the_lp_over_the_rest():
     assert float(form.c @ x) == pytest.approx(-(4 + 5 + 7) + 0.1 * 3 * 0.5, abs=1e-7)
     # an infeasible pick (weight 25) is handed over as given
     heavy = _start_columns(data, {z: np.ones(6)})
-    assert _completed(form, heavy)[0].size == heavy[0].size
+    assert _completed(form, heavy, _highs_model(form, False))[0].size == heavy[0].size
 
 
 def test_scip_meta_settings_keep_the_optimum_and_a_bad_one_is_an_error():
@@ -385,7 +385,7 @@ def test_a_completed_start_gives_scip_the_same_optimum(seed):
     """Random small MILPs with an L1 cost (cvxpy's auxiliary columns are not in the start):
     SCIP from the completed start reaches the optimum of SCIP without a start, and the start
     handed over is feasible with the given integers."""
-    from stlc.synth.mip_solvers import _completed, _Standard, _start_columns
+    from stlc.synth.mip_solvers import _completed, _highs_model, _Standard, _start_columns
 
     rng = np.random.default_rng(seed)
     z, y = cp.Variable(5, boolean=True), cp.Variable(4)
@@ -398,7 +398,7 @@ def test_a_completed_start_gives_scip_the_same_optimum(seed):
     picks = np.ones(5)  # always feasible: every y free within +/- 3
     data = problem.get_problem_data("SCIP")[0]
     form = _Standard.of(data)
-    cols, x = _completed(form, _start_columns(data, {z: picks}))
+    cols, x = _completed(form, _start_columns(data, {z: picks}), _highs_model(form, False))
     assert cols.size == form.c.size
     rows = form.n_eq + form.n_leq
     ax = form.A[:rows] @ x

@@ -210,13 +210,14 @@ def _highs_solve(
             "stats": stats}  # fmt: skip
 
 
-def _completed(form: _Standard, start: tuple) -> tuple:
+def _completed(form: _Standard, start: tuple, h: Any) -> tuple:
     """A MIP start completed to every column: when ``start`` (columns, values) fixes each
     integer column but leaves others out (cvxpy's auxiliary variables), the LP over the rest
-    with the integers fixed (HiGHS) fills them in. SCIP would complete it with a sub-MIP (its
-    ``completesol`` heuristic: 110 of 147 ms of a MIP MPC MILP, docs/locomotion-mpc.md); the LP
-    takes ~15 ms. The start as given when it is complete, misses an integer or its LP has no
-    optimum (the solver then completes or rejects it)."""
+    with the integers fixed fills them in, solved on ``h``, the HiGHS instance of ``form``
+    (:func:`_highs_model`, changed here: its integers become fixed continuous columns). SCIP
+    would complete it with a sub-MIP (its ``completesol`` heuristic: 110 of 147 ms of a MIP MPC
+    MILP, docs/locomotion-mpc.md); the LP takes ~15 ms. The start as given when it is complete,
+    misses an integer or its LP has no optimum (the solver then completes or rejects it)."""
     cols, vals = start
     n = form.c.size
     given = np.full(n, np.nan)
@@ -227,10 +228,9 @@ def _completed(form: _Standard, start: tuple) -> tuple:
     import highspy as hp
 
     fixed = np.clip(np.round(fixed), form.lb[form.integer], form.ub[form.integer])
-    lp = _Standard(**{**vars(form), "integer": form.integer[:0],
-                      "lb": form.lb.copy(), "ub": form.ub.copy()})  # fmt: skip
-    lp.lb[form.integer] = lp.ub[form.integer] = fixed
-    h = _highs_model(lp, False)
+    k, idx = form.integer.size, form.integer.astype(np.int32)
+    h.changeColsIntegrality(k, idx, np.full(k, hp.HighsVarType.kContinuous))
+    h.changeColsBounds(k, idx, fixed, fixed)
     h.setOptionValue("primal_feasibility_tolerance", DEFAULT_FEAS_TOL)
     with _quiet(True):
         h.run()
@@ -286,10 +286,12 @@ def _scip_solve(
     _scip_settings(model, opts)
     n = form.c.size
     if not form.soc:  # a MILP: HiGHS writes it as MPS (vectorised), SCIP reads it
+        h = _highs_model(form, verbose)
         with tempfile.TemporaryDirectory() as tmp:
             path = os.path.join(tmp, "model.mps")
-            _highs_model(form, verbose).writeModel(path)
+            h.writeModel(path)
             model.readProblem(path)
+        start = _completed(form, start, h)
         named = {v.name: v for v in model.getVars()}  # SCIP orders them by type
         if len(named) != n:
             raise RuntimeError(f"SCIP read {len(named)} of the model's {n} columns")
@@ -298,7 +300,7 @@ def _scip_solve(
         xs = _scip_columns(model, form)
         _scip_rows(model, form, xs)
 
-    cols, vals = _completed(form, start) if not form.soc else start
+    cols, vals = start
     if cols.size:
         sol = model.createPartialSol() if cols.size < n else model.createSol()
         for j, v in zip(cols, vals, strict=True):
