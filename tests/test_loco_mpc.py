@@ -243,6 +243,50 @@ def test_a_collision_function_far_from_eps_leaves_the_plan_as_without_it():
     np.testing.assert_allclose(plans[0].T, plans[1].T, atol=1e-6)
 
 
+def _resolved(backend, x0, start, elapsed, gait):
+    r = backend.solve(x0, elapsed, np.zeros(3), start, first_step_bounds(elapsed, gait, (gait.T_min, gait.T_max)), True)
+    assert r.plan is not None, r.message
+    return np.concatenate([r.plan.x.ravel(), r.plan.u.ravel(), r.plan.T])
+
+
+@pytest.mark.parametrize("binding", [False, True])
+def test_the_smooth_plans_sensitivity_is_its_finite_difference(binding):
+    """LocoPlan.sensitivity (the barrier KKT system at IPOPT's solution) against central
+    differences of re-solves from the perturbed CoM state (tight tolerances, warm-started from
+    the plan); with ``binding``, a collision row (|p_sw_y| <= 0.2 m, as in the test above)
+    binds at the solution, so its barrier curvature is in the system; and LocoPlan.moved is
+    the plan plus the derivative times the move."""
+    from stlc.loco.plan import SENSITIVE
+
+    def g(x):
+        return ca.vertcat(0.23 + x[7], 0.23 - x[7])
+
+    mpc = StlMpc(spec="mpc", collision=g if binding else None,
+                 options={"tol": 1e-10, "acceptable_tol": 1e-10})  # fmt: skip
+    x0 = NOM.state(Stance.LEFT, 0.1)
+    x0[[3, 4]] += [0.03, 0.05]  # a small push
+    if binding:
+        x0[7] = -0.18
+    plan = mpc.solve(x0, Stance.LEFT, 0.1)
+    assert plan.ok and plan.sensitivity is not None, plan.message
+    backend = mpc._backend("mpc", Stance.LEFT)
+    if binding:
+        assert backend.lin is not None and np.isclose(np.abs(plan.x[..., 7]).max(), 0.2, atol=1e-3)
+    h = 1e-5
+    for i, c in enumerate(SENSITIVE):
+        up, down = x0.copy(), x0.copy()
+        up[c] += h
+        down[c] -= h
+        fd = (_resolved(backend, up, plan, 0.1, GAIT) - _resolved(backend, down, plan, 0.1, GAIT)) / (2 * h)
+        scale = 1 + np.abs(fd).max()
+        np.testing.assert_allclose(plan.sensitivity[:, i], fd, atol=1e-3 * scale)
+    delta = np.array([0.002, -0.001, 0.01, 0.005])
+    T = plan.T + plan.sensitivity[-plan.n_segments :] @ delta
+    moved = plan.moved(delta, T - 1, T + 1)
+    np.testing.assert_allclose(moved.T, T)
+    np.testing.assert_allclose(moved.x.ravel(), plan.x.ravel() + plan.sensitivity[: plan.x.size] @ delta)
+    assert pytest.approx(T + 0.5) == plan.moved(delta, T + 0.5, T + 1).T  # clipped
+
 
 def test_bad_input_is_a_data_error(smooth):
     from stlc.errors import DataError

@@ -50,6 +50,19 @@ def test_outside_the_knots_hold_before_and_continue_after():
     np.testing.assert_allclose(v, tr.velocities[-1])
 
 
+@pytest.mark.parametrize("k", [1, 2, 6])
+def test_sampling_many_times_at_once_is_at_at_each(k):
+    """SwingTrajectory.sample (vectorised) against at, before, on, between and after the knots
+    (a single-knot trajectory is a held point)."""
+    tr = _random_trajectory(3, k)
+    t = np.concatenate([tr.times, tr.times[0] - [1.0, 0.01], tr.times[-1] + [0.0, 0.3],
+                        np.random.default_rng(4).uniform(tr.times[0], tr.times[-1], 40)])  # fmt: skip
+    got = tr.sample(t)
+    for i, ti in enumerate(t):
+        for a, b in zip(tr.at(ti), got, strict=True):
+            np.testing.assert_allclose(b[i], a, atol=1e-12)
+
+
 def test_quintic_meets_its_boundary_states():
     rng = np.random.default_rng(3)
     p0, v0, a0, pf = (rng.normal(size=2) for _ in range(4))

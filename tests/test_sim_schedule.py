@@ -127,6 +127,42 @@ def test_after_a_touchdown_the_continuation_bridges_until_a_plan_of_the_new_step
     assert s.stats.held == pytest.approx(0.035, abs=TICK)
 
 
+class Refining(Scripted):
+    """Scripted plans, refined between plans by moving the foothold to x = 1 + t (a planner's
+    first-order update); no refinement after ``stop``."""
+
+    def __init__(self, stop=np.inf):
+        super().__init__()
+        self.refined, self.stop = [], stop
+
+    def refine(self, est, current):
+        if est.t > self.stop:
+            return None
+        self.refined.append(est.t)
+        return GaitReference(current.t0, current.stance, current.t_remaining,
+                             np.array([[1.0 + est.t, 0.3, 0.0]]), current.swing, GAIT.h)
+
+
+def test_between_plans_the_reference_in_use_is_refined_every_period_and_stays_continuous():
+    planner = Refining()
+    s = PlanSchedule(planner, GAIT, latency=0.012, period=0.005, freeze=0.04)
+    refs = _run(s, 0.0, 0.4)
+    calls = np.array(planner.refined)
+    # never on a tick that starts a plan, never within the freeze window before the touchdown
+    assert not set(np.round(calls, 6)) & set(np.round(planner.calls, 6))
+    assert calls.max() <= 0.36 + 1e-9 and np.diff(calls).min() >= 0.005 - 1e-9
+    assert len(calls) >= 0.36 / 0.012  # at least once per plan in use
+    for (_, a), (t1, b) in itertools.pairwise(refs):
+        if a is not b:  # refined or a new plan: the swing reference does not jump
+            np.testing.assert_allclose(b.swing.at(t1)[0], a.swing.at(t1)[0], atol=1e-9)
+    _t_last, last = max((t, r) for t, r in refs if t <= 0.36)
+    assert last.footholds[0][0] == pytest.approx(1.0 + planner.refined[-1])
+    assert len(s.stats.refine_times) == len(calls) and "refine_median" in s.stats.summary()
+    none = Refining(stop=-1.0)  # a planner that cannot refine leaves the plans as they are
+    refs = _run(PlanSchedule(none, GAIT, latency=0.012, period=0.005), 0.0, 0.1)
+    assert all(r.footholds[0][0] < 1.0 for _, r in refs)
+
+
 def test_without_a_continuation_the_swing_foot_is_held():
     s = PlanSchedule(Scripted(bridge=False), GAIT, latency=0.01, period=0.005)
     _run(s, 0.0, 0.2)

@@ -37,6 +37,16 @@ function sees mirrored); the measured state, the elapsed time of the step and th
 world position are its parameters. Each solve starts from the shifted previous plan and, when
 the previous solve used the same NLP, from its multipliers. IPOPT is built and read by
 :mod:`stlc.synth.ipopt`.
+
+Every plan carries its sensitivity to the measured CoM state (:attr:`LocoPlan.sensitivity`,
+:class:`_Sensitivity`: the barrier KKT system at IPOPT's solution, checked against finite
+differences of re-solves), from which the MuJoCo adapter moves a late plan to the state at its
+arrival (:meth:`stlc.sim.planners.RomPlanner.refine`). It costs ~6 ms a solve (N = 2 with the
+MLPs: 1.8 ms to evaluate the KKT matrix, 3 ms of sparse LU). The plan is a smooth function of
+the state only nearby: from the nominal state its first order holds to 0.1 mm for a 2 mm/s
+change of v_y, but a 5-10 mm/s change can move the re-solved foothold onto another branch
+(42 mm against the first order's 2 mm at k = 10; at k = 3 or 5 no such jump in the same
+sample, docs/sim-mpc.md).
 """
 
 from __future__ import annotations
@@ -51,7 +61,7 @@ import numpy as np
 from stlc.backends.smooth import compile_smooth_lifted
 from stlc.errors import DataError
 from stlc.loco.mpc_problem import MpcProblem, Result
-from stlc.loco.plan import LocoPlan
+from stlc.loco.plan import SENSITIVE, LocoPlan
 from stlc.loco.rom import N_INPUT, N_STATE, mirror, reset, taylor_step
 from stlc.loco.transcription import CollisionLinearisation
 from stlc.synth import ipopt
@@ -173,6 +183,7 @@ class Backend:
             free = {"x": w, "p": p, "f": objective, "g": ca.vertcat(*eq)}
             self._nlps[False] = ipopt.nlpsol("stl_mpc_free", free, options)
         self.rho_fn = ca.Function("rho", [w, p], [rho])
+        self._sensitivity = _Sensitivity(w, p, objective, G, x0, n_eq, self.n_base)
         # the lifted variables' values at a point of the base variables (a consistent start)
         self.lift_fn = ca.Function("lift", [base, p], [lifted.values])
         self.sizes = {
@@ -255,8 +266,9 @@ class Backend:
             return Result(None, "; ".join(messages))
         rho = float(self.rho_fn(w, p))
         message = "; ".join(messages)
+        sensitivity = self._sensitivity(w, p, *self._lam, lbx, ubx, args["lbg"])
         plan = LocoPlan(x=xs, u=us, T=Ts, stance=self.legs, status=kept, message=message,
-                        rho=rho)  # fmt: skip
+                        rho=rho, sensitivity=sensitivity)  # fmt: skip
         return Result(plan, message)
 
     def _params(self, head: np.ndarray, k: float,
@@ -292,3 +304,77 @@ class Backend:
         if status not in ("optimal", "feasible"):
             status = "feasible" if out.feasible(FEASIBILITY_TOL) else None
         return sol, status, out.message
+
+
+class _Sensitivity:
+    """d w[:n_base] / d x0[SENSITIVE] at IPOPT's solution: the derivative of the barrier
+    problem's solution at IPOPT's last barrier parameter (as sIPOPT computes it), so that a
+    bound or a row of (7) that is nearly active gives a smooth, finite sensitivity. The KKT
+    system of the equality rows (the first ``n_eq`` of G), each bound and inequality row in as
+    its barrier curvature sigma = |multiplier| / slack::
+
+        [ H + Sx + A_I' Si A_I   A_E' ] [ dw   ]     [ H_wp + A_I' Si G_Ip ]
+        [ A_E                    0    ] [ dlam ] = -[ G_Ep                ]
+
+    (H the Lagrangian's Hessian, A the rows' Jacobian, H_wp and G_p the derivatives in the
+    parameter), assembled by one CasADi function and solved by SuperLU."""
+
+    def __init__(self, w: ca.SX, p: ca.SX, objective: ca.SX, G: ca.SX, x0: ca.SX, n_eq: int,
+                 n_base: int) -> None:  # fmt: skip
+        lam = ca.SX.sym("lam", G.numel())
+        sx, si = ca.SX.sym("sx", w.numel()), ca.SX.sym("si", G.numel() - n_eq)
+        hess, grad = ca.hessian(objective + ca.dot(lam, G), w)
+        com = x0[list(SENSITIVE)]
+        J, Jp = ca.jacobian(G, w), ca.jacobian(G, com)
+        A_E, A_I = J[:n_eq, :], J[n_eq:, :]
+        top = hess + ca.diag(sx) + ca.mtimes([A_I.T, ca.diag(si), A_I])
+        M = ca.blockcat([[top, A_E.T], [A_E, ca.SX(n_eq, n_eq)]])
+        rhs = -ca.vertcat(ca.jacobian(grad, com) + ca.mtimes([A_I.T, ca.diag(si), Jp[n_eq:, :]]),
+                          Jp[:n_eq, :])  # fmt: skip
+        sp = M.sparsity()
+        self.shape, self.n_base, self.n_eq = (sp.size1(), sp.size2()), n_base, n_eq
+        self.indices, self.indptr = np.array(sp.row()), np.array(sp.colind())
+        self.fn = ca.Function("kkt", [w, p, lam, sx, si], [ca.vertcat(*M.nonzeros()),
+                                                             ca.densify(rhs)])  # fmt: skip
+        self.g = ca.Function("g", [w, p], [G[n_eq:]])
+
+    def __call__(self, w: np.ndarray, p: np.ndarray, lam_x: np.ndarray, lam_g: np.ndarray,
+                 lbx: np.ndarray, ubx: np.ndarray,
+                 lbg: np.ndarray) -> np.ndarray | None:  # fmt: skip
+        """At the solution ``w`` with multipliers ``lam_x``, ``lam_g`` of a solve with these
+        bounds (``lbg``: the rows in that solve; a row left out has no curvature); None when
+        the KKT system is singular."""
+        from scipy.sparse import csc_matrix
+        from scipy.sparse.linalg import splu
+
+        slack = np.where(lam_x < 0, w - lbx, ubx - w)  # inf for a free variable
+        sx = np.abs(lam_x) / np.maximum(slack, 1e-12)
+        si = np.zeros(lam_g.size - self.n_eq)
+        lower = lbg[self.n_eq :]
+        if lower.size:
+            bound = np.isfinite(lower)
+            g = np.asarray(self.g(w, p)).reshape(-1)
+            slack = np.maximum(g - lower, 1e-12)
+            si[bound] = np.abs(lam_g[self.n_eq :][bound]) / slack[bound]
+        data, rhs = (np.asarray(v) for v in self.fn(w, p, lam_g, sx, si))
+        kkt = csc_matrix((data.reshape(-1), self.indices, self.indptr), shape=self.shape)
+        for options in _LU_OPTIONS:
+            try:
+                d = splu(kkt, **options).solve(rhs)
+            except RuntimeError:  # a zero pivot
+                continue
+            residual = np.abs(kkt @ d - rhs).max() if np.all(np.isfinite(d)) else np.inf
+            if residual <= 1e-8 * (1 + np.abs(rhs).max()):
+                return d[: self.n_base]
+        return None
+
+
+#: SuperLU's options for the KKT system, tried in turn until the residual is small: its
+#: symmetric mode (a symmetric ordering, diagonal pivots unless one is below 1 % of its
+#: column's largest; measured on a solve near the nominal walk, N = 2: 3.2 against 5.2 ms for
+#: the default partial pivoting; with no threshold the bound curvatures (~5e5) made it
+#: inaccurate), then the default.
+_LU_OPTIONS: tuple[dict[str, Any], ...] = (
+    {"permc_spec": "MMD_AT_PLUS_A", "diag_pivot_thresh": 0.01, "options": {"SymmetricMode": True}},
+    {},
+)

@@ -14,7 +14,7 @@ the STL-MPC return the same type; the optimiser's fields stay None for ALIP.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Protocol
 
 import numpy as np
@@ -22,6 +22,10 @@ import numpy as np
 from stlc.errors import DataError
 from stlc.loco.rom import N_INPUT, N_STATE, Y_NAMES, Stance
 from stlc.loco.transcription import Knots
+
+#: The state components a plan's :attr:`~LocoPlan.sensitivity` is taken with respect to: the
+#: CoM's horizontal position and velocity (p_com_x, p_com_y, v_com_x, v_com_y).
+SENSITIVE = (0, 1, 3, 4)
 
 
 @dataclass(frozen=True)
@@ -55,6 +59,11 @@ class LocoPlan:
     origin: np.ndarray = field(default_factory=lambda: np.zeros(3))
     """World position of segment 0's stance foot (m): only specs over world positions (the
     stepping stones' ``foot_x``, ``foot_y``) read it."""
+    sensitivity: np.ndarray | None = None
+    """(n, 4) derivative of the plan (``x``, ``u``, ``T`` flattened in that order) with respect
+    to the CoM part :data:`SENSITIVE` of the state it was planned from, when the optimiser
+    gives one (the smooth MPC): :meth:`moved` is the plan from a nearby state, to first
+    order."""
 
     def __post_init__(self) -> None:
         x, u, T, o = (np.asarray(a, dtype=float) for a in (self.x, self.u, self.T, self.origin))
@@ -76,6 +85,17 @@ class LocoPlan:
             b is not a.other for a, b in zip(self.stance, self.stance[1:], strict=False)
         ):
             raise DataError(f"LocoPlan.stance must alternate over {S} segments: {self.stance}")
+
+    def moved(self, delta: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> LocoPlan:
+        """The plan from the initial state moved by ``delta`` (4, in :data:`SENSITIVE`), to first
+        order by :attr:`sensitivity`; the durations kept in [``lower``, ``upper``] (S,)."""
+        if self.sensitivity is None:
+            raise DataError("LocoPlan.moved: this plan has no sensitivity")
+        d = self.sensitivity @ np.asarray(delta, dtype=float)
+        nx, nu = self.x.size, self.u.size
+        T = np.clip(self.T + d[nx + nu :], lower, upper)
+        return replace(self, x=self.x + d[:nx].reshape(self.x.shape),
+                       u=self.u + d[nx : nx + nu].reshape(self.u.shape), T=T)  # fmt: skip
 
     @property
     def n_segments(self) -> int:

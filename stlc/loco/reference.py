@@ -81,6 +81,30 @@ class SwingTrajectory:
         acc = (a00 * p0 + a10 * m0 + a01 * p1 + a11 * m1) / (h * h)
         return pos, vel, acc
 
+    def sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(positions, velocities, accelerations), each (n, 3), at the times ``t`` (n,): :meth:`at`
+        for many times at once (a loop of :meth:`at` costs ~30 us a time; one call of this at 16
+        times ~140 us, so :meth:`at` stays the scalar form the controller calls every tick)."""
+        ts, ps, vs = self.times, self.positions, self.velocities
+        t = np.asarray(t, dtype=float)
+        i = np.clip(np.searchsorted(ts, t, side="right") - 1, 0, max(ts.size - 2, 0))
+        j = np.minimum(i + 1, ts.size - 1)
+        h = np.where(j > i, ts[j] - ts[i], 1.0)[:, None]
+        u = ((t - ts[i])[:, None] / h).clip(0.0, 1.0)
+        u2, u3 = u * u, u * u * u
+        p0, p1, m0, m1 = ps[i], ps[j], vs[i] * h, vs[j] * h
+        pos = (2 * u3 - 3 * u2 + 1) * p0 + (u3 - 2 * u2 + u) * m0 + (-2 * u3 + 3 * u2) * p1 \
+            + (u3 - u2) * m1
+        vel = ((6 * u2 - 6 * u) * p0 + (3 * u2 - 4 * u + 1) * m0 + (-6 * u2 + 6 * u) * p1
+               + (3 * u2 - 2 * u) * m1) / h  # fmt: skip
+        acc = ((12 * u - 6) * p0 + (6 * u - 4) * m0 + (6 - 12 * u) * p1
+               + (6 * u - 2) * m1) / (h * h)  # fmt: skip
+        before, after = t < ts[0], t >= ts[-1]
+        pos[before], vel[before], acc[before] = ps[0], 0.0, 0.0
+        pos[after] = ps[-1] + (t[after] - ts[-1])[:, None] * vs[-1]
+        vel[after], acc[after] = vs[-1], 0.0
+        return pos, vel, acc
+
 
 @dataclass(frozen=True)
 class GaitReference:
@@ -131,8 +155,7 @@ class GaitReference:
         if t1 - t <= 1e-6:
             return self
         ts = np.linspace(t, t1, knots)
-        own = [self.swing.at(ti) for ti in ts]
-        pos, vel = np.array([o[0] for o in own]), np.array([o[1] for o in own])
+        pos, vel, _ = self.swing.sample(ts)
         here = self.swing.at(t)
         diff = [np.asarray(a, dtype=float) - b for a, b in zip(state, here, strict=True)]
         dp, dv, _ = quintic(*diff, np.zeros(3), t1 - t, ts - t)
@@ -299,9 +322,7 @@ def _executable(path: SwingTrajectory, plan: LocoPlan, shape: SwingShape,
     else:
         c0 = (np.zeros(2), np.zeros(2), np.zeros(2))
     t = np.linspace(t0, t1, 2 * plan.knots + 1)
-    samples = [path.at(min(max(ti, t0 + eps), t1 - eps)) for ti in t]
-    pos = np.array([s[0] for s in samples])
-    vel = np.array([s[1] for s in samples])
+    pos, vel, _ = path.sample(np.clip(t, t0 + eps, t1 - eps))
     dp, dv, _ = quintic(*c0, np.zeros(2), t1 - t0, t - t0, vf=-v1[:2], af=-a1[:2])
     pos[:, :2] += dp
     vel[:, :2] += dv

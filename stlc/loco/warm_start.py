@@ -115,4 +115,4 @@ def _along(plan: LocoPlan, x: np.ndarray, sw: np.ndarray, T: np.ndarray, gait: G
     us = np.diff(sw, axis=1) / (T / plan.knots)[:, None, None]
     return dataclasses.replace(plan, x=rollout(x, us, T, gait), u=us, T=T, rho=None,
                                rho_check=None, solve_time=None, message="",
-                               **changes)  # fmt: skip
+                               sensitivity=None, **changes)  # fmt: skip

@@ -22,12 +22,19 @@ from typing import Any
 import numpy as np
 
 from stlc.loco import alip as rom_alip
-from stlc.loco.plan import LocoPlan, Planner
+from stlc.loco.plan import SENSITIVE, LocoPlan, Planner
 from stlc.loco.reference import GaitReference, SwingShape, reference_from_plan
-from stlc.loco.rom import GaitParams
+from stlc.loco.rom import GaitParams, flow
+from stlc.loco.warm_start import first_step_bounds
 from stlc.sim.alip import AlipPlanner
 from stlc.sim.estimator import RomEstimate
 from stlc.sim.schedule import ReferencePlanner
+
+#: The largest move of a plan by :meth:`RomPlanner.refine`: of the next foothold (m) and of the
+#: touchdown time (s); a larger first-order move is scaled down to it (a trust region: the
+#: sensitivity holds near the plan's state, and knows nothing of the constraints the solve
+#: left inactive).
+MAX_REFINE = (0.05, 0.05)
 
 
 class RomPlanner:
@@ -38,16 +45,27 @@ class RomPlanner:
     step the swing is planned on from where the reference in use is, not from the measured foot
     (planned from the foot, the reference chases the foot's tracking error: the robot fell after
     1.4 s), and continues it smoothly. After a touchdown, until the first plan of the new step
-    arrives, :meth:`continuation` is the last plan's next step."""
+    arrives, :meth:`continuation` is the last plan's next step.
+
+    Between plans, :meth:`refine` moves the plan in use to the state measured now by the
+    plan's own first-order sensitivity (:attr:`LocoPlan.sensitivity`, when the planner gives
+    one; ``refine=False`` turns this off): the measured CoM state is carried back by the LIPM
+    flow to the time the plan was made from, and the plan is moved by its derivative times
+    the difference (the sensitivity-based update of advanced-step MPC), so that a plan that
+    arrives late still answers the state at its arrival, and every tick after it."""
 
     def __init__(self, planner: Planner, gait: GaitParams, heading: float = 0.0,
-                 shape: SwingShape | None = None) -> None:  # fmt: skip
+                 shape: SwingShape | None = None, refine: bool = True) -> None:  # fmt: skip
         self.planner, self.gait, self.heading = planner, gait, heading
         self.shape = SwingShape(height=gait.swing_height) if shape is None else shape
         self.name = f"rom-{planner.name}"
+        self.refines = refine
         self._plan: LocoPlan | None = None
         self._step: float | None = None  # touchdown time of the step being planned
         self._z_liftoff = 0.0
+        # what each recent reference was made from, by its t0: (plan, swing start, lift-off z,
+        # touchdown time of its step)
+        self._made: dict[float, tuple[LocoPlan, tuple[np.ndarray, ...], float, float]] = {}
 
     def reset(self) -> None:
         """Forget the last plan; build the planner's problems now if it can (a solve must cost
@@ -65,7 +83,33 @@ class RomPlanner:
         x = self._rom_state(est)
         x[6:9] = start[0] - [0.0, 0.0, est.ground]
         self._plan = self.planner.solve(x, est.stance, est.t - est.t_touchdown, foot=est.origin)
+        if self._plan.sensitivity is not None:
+            self._made = {t0: m for t0, m in self._made.items() if t0 > est.t - 1.0}
+            self._made[est.t] = (self._plan, start, self._z_liftoff, est.t_touchdown)
         return self._reference(self._plan, est, start)
+
+    def refine(self, est: RomEstimate, current: GaitReference) -> GaitReference | None:
+        """The reference in use, ``current``, moved to the state measured now (see the class
+        docstring); None when it is not one of this planner's plans with a sensitivity, or
+        the step has changed since."""
+        made = self._made.get(current.t0) if self.refines else None
+        if made is None or made[3] != est.t_touchdown or made[0].stance[0] is not est.stance:
+            return None
+        plan, start, z_liftoff, _ = made
+        g = self.gait
+        back = flow(self._rom_state(est), np.zeros(3), current.t0 - est.t, g)
+        delta = (back - plan.x[0, 0])[list(SENSITIVE)]
+        lo, hi = first_step_bounds(plan.elapsed, g, (g.T_min, g.T_max))
+        rest = plan.n_segments - 1
+        lower = np.r_[max(lo, est.t - current.t0 + g.dt_nom / 2), np.full(rest, g.T_min)]
+        upper = np.r_[hi, np.full(rest, g.T_max)]
+        step = plan.moved(delta, lower, upper)
+        foot = np.linalg.norm(step.footholds[1, :2] - plan.footholds[1, :2])
+        scale = min(1.0, MAX_REFINE[0] / max(foot, 1e-9),
+                    MAX_REFINE[1] / max(abs(step.T[0] - plan.T[0]), 1e-9))  # fmt: skip
+        moved = step if scale == 1.0 else plan.moved(scale * delta, lower, upper)
+        return reference_from_plan(moved, current.t0, g.h, self.heading, self.shape, start=start,
+                                   z_liftoff=z_liftoff, ground=est.ground)  # fmt: skip
 
     @property
     def fell_back(self) -> bool:
@@ -75,7 +119,7 @@ class RomPlanner:
     def continuation(self, est: RomEstimate) -> GaitReference | None:
         """The last plan moved to the new step (:func:`stlc.loco.warm_start.shift_plan`: its next
         step, the swing from the measured foot, the CoM from the measured state)."""
-        from stlc.loco.warm_start import first_step_bounds, shift_plan
+        from stlc.loco.warm_start import shift_plan
 
         if self._plan is None:
             return None
