@@ -145,10 +145,22 @@ class RomPlanner:
                                    start=start, z_liftoff=self._z_liftoff, ground=est.ground)
 
 
+#: The smooth robustness's sharpness for the MPC on the robot (StlMpc's default, 10, is the
+#: ROM experiments'). Measured at a 70 ms planning latency with the plans refined
+#: (docs/sim-mpc.md): the 20 s nominal walk's step spreads 1.75 / 2.2 cm against 5.3 / 4.6 cm
+#: at k = 10, the 24 pushes of 80 and 120 N at s = 0.5 18 recovered against 13 (ALIP 16),
+#: off that set 6 of 56 random pushes against 7; on the ROM's s = 0.5 row 75 against 74. At
+#: k = 10 a 5-10 mm/s change of the state can move the optimum onto another branch. On stones
+#: the MPC keeps k = 10 and unrefined plans (as measured before: refined, the stones walk of
+#: seed 0 put a foothold off its stone, the first-order move knowing nothing of the stones).
+SIM_SHARPNESS = 5.0
+
+
 def _stl_mpc(backend: str) -> Callable[[GaitParams, tuple[float, float]], RomPlanner]:
     """The STL-MPC (stlc.loco.mpc) through RomPlanner, with the self-collision constraint (7)
-    of the shipped MLPs (eps = 0.03 m); its nominal gait (the Riemannian region's centre) walks
-    at the commanded forward speed; ``stones`` (world frame) switch it to the stones specs."""
+    of the shipped MLPs (eps = 0.03 m) and the smooth robustness at :data:`SIM_SHARPNESS`; its
+    nominal gait (the Riemannian region's centre) walks at the commanded forward speed;
+    ``stones`` (world frame) switch it to the stones specs."""
 
     def make(gait: GaitParams, v: tuple[float, float], stones: Any = None) -> RomPlanner:
         from stlc.loco.collision import CollisionModel
@@ -156,8 +168,8 @@ def _stl_mpc(backend: str) -> Callable[[GaitParams, tuple[float, float]], RomPla
 
         walking = dataclasses.replace(gait, v_nom=v[0]) if v[0] > 0 else gait
         mpc = StlMpc(backend=backend, gait=walking, collision=CollisionModel.load(),
-                     stones=stones)  # fmt: skip
-        return RomPlanner(mpc, gait)
+                     stones=stones, k=SIM_SHARPNESS if stones is None else 10.0)  # fmt: skip
+        return RomPlanner(mpc, gait, refine=stones is None)
 
     return make
 
