@@ -151,8 +151,9 @@ class RomPlanner:
 #: at k = 10, the 24 pushes of 80 and 120 N at s = 0.5 18 recovered against 13 (ALIP 16),
 #: off that set 6 of 56 random pushes against 7; on the ROM's s = 0.5 row 75 against 74. At
 #: k = 10 a 5-10 mm/s change of the state can move the optimum onto another branch. On stones
-#: the MPC keeps k = 10 and unrefined plans (as measured before: refined, the stones walk of
-#: seed 0 put a foothold off its stone, the first-order move knowing nothing of the stones).
+#: the MPC keeps StlMpc's k and unrefined plans, as measured before (refined, at k = 5 or 10,
+#: the stones walk of seed 0 put a foothold off its stone: the first-order move knows nothing
+#: of the stones; k = 5 unrefined was not tried there).
 SIM_SHARPNESS = 5.0
 
 
@@ -167,8 +168,9 @@ def _stl_mpc(backend: str) -> Callable[[GaitParams, tuple[float, float]], RomPla
         from stlc.loco.mpc import StlMpc
 
         walking = dataclasses.replace(gait, v_nom=v[0]) if v[0] > 0 else gait
+        flat = {"k": SIM_SHARPNESS} if stones is None else {}
         mpc = StlMpc(backend=backend, gait=walking, collision=CollisionModel.load(),
-                     stones=stones, k=SIM_SHARPNESS if stones is None else 10.0)  # fmt: skip
+                     stones=stones, **flat)  # fmt: skip
         return RomPlanner(mpc, gait, refine=stones is None)
 
     return make
