@@ -41,7 +41,8 @@ VARIANTS: dict[str, dict] = {
 }
 
 #: The ratios of median times printed (variant, baseline) when both ran.
-RATIOS = (("smooth-k5", "smooth"), ("mip", "smooth"), ("mip-search", "smooth"), ("mip-search", "mip"))
+RATIOS = (("smooth-k5", "smooth"), ("mip", "smooth"), ("mip-search", "smooth"),
+          ("mip-search", "mip"))
 
 #: Pushes of the default run: recoverable ones from four directions and phases.
 PUSHES = ("200@270:0.25", "160@90:0.5", "240@0:0", "200@180:0.75")
