@@ -152,6 +152,24 @@ def test_unrecoverable_state_gives_the_least_violating_plan(backend, smooth):
     _assert_rom_plan(plan, mpc, x, 0.1)
 
 
+def test_a_spent_budget_stops_the_spec_chain():
+    """With a CPU budget spent by the first spec's solve, the unrecoverable state of the test
+    above keeps the first spec's least-violating plan instead of trying the next spec; a
+    budget that is not a positive time is a data error."""
+    from stlc.errors import DataError
+
+    x = NOM.state(Stance.LEFT, 0.1)
+    x[4] = 2.5
+    mpc = StlMpc(budget=1e-9)
+    assert len(mpc.specs) > 1
+    plan = mpc.solve(x, Stance.LEFT, 0.1)
+    assert plan.ok and plan.rho_check < 0 and plan.spec == mpc.specs[0], plan.message
+    assert "budget is spent" in plan.message
+    for bad in (0.0, -1.0, float("nan")):
+        with pytest.raises(DataError, match="budget"):
+            StlMpc(budget=bad)
+
+
 @pytest.mark.parametrize("backend", ["smooth", "mip"])
 def test_failed_solve_falls_back_to_the_shifted_previous_plan(backend):
     """Acceptance 6: a failed solve returns the shifted previous plan, flagged. The failure: a

@@ -83,7 +83,10 @@ class StlMpc:
     smooth backend linearised (``collision_form="linear"``, the default) or exactly
     (``"exact"``; :mod:`stlc.loco.mpc_smooth` says what each costs). ``k`` and ``method`` set
     the smooth robustness; ``options`` go to the backend (smooth: IPOPT
-    options; mip: see :mod:`stlc.loco.mpc_mip`).
+    options; mip: see :mod:`stlc.loco.mpc_mip`). ``budget`` (CPU seconds, optional): once
+    a solve has spent it and has a plan, the later specs of the chain are not tried (a
+    real-time loop's deadline; the backend's own limit, e.g. IPOPT's ``max_cpu_time``, bounds
+    each call).
     """
 
     def __init__(
@@ -105,6 +108,7 @@ class StlMpc:
         reach_margin: float = REACH_MARGIN,
         options: Mapping[str, Any] | None = None,
         name: str | None = None,
+        budget: float | None = None,
     ) -> None:
         if backend not in BACKENDS:
             choices = ", ".join(BACKENDS)
@@ -141,6 +145,9 @@ class StlMpc:
         self.k, self.method = float(k), method
         self.backend = backend
         self.options = dict(options or {})
+        if budget is not None and not (math.isfinite(budget) and budget > 0):
+            raise DataError(f"StlMpc: budget must be a time > 0 s, got {budget}")
+        self.budget = budget
         self.name = name or f"{backend}-mpc"
         self._module = importlib.import_module(BACKENDS[backend])
         self._backends: dict[tuple[str, Stance], MpcBackend] = {}
@@ -187,7 +194,7 @@ class StlMpc:
         origin = np.zeros(3) if foot is None else np.asarray(foot, dtype=float).reshape(-1)
         if origin.size == 2:
             origin = np.append(origin, 0.0)
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         bounds0 = first_step_bounds(elapsed, self.gait, self.T_bounds)
         prev = self._prev
         shifted = None
@@ -226,6 +233,9 @@ class StlMpc:
             plan = dataclasses.replace(plan, rho_check=self.check(plan, formula))
             chosen = plan
             if plan.rho_check > 0:
+                break
+            if self.budget is not None and time.process_time() - cpu >= self.budget:
+                messages.append(f"the {self.budget * 1e3:.0f} ms budget is spent")
                 break
             starts.append(plan)
         message = "; ".join(messages)
