@@ -279,7 +279,7 @@ def test_the_smooth_plans_sensitivity_is_its_finite_difference(binding):
     def g(x):
         return ca.vertcat(0.23 + x[7], 0.23 - x[7])
 
-    mpc = StlMpc(spec="mpc", collision=g if binding else None,
+    mpc = StlMpc(spec="mpc", collision=g if binding else None, sensitivity=True,
                  options={"tol": 1e-10, "acceptable_tol": 1e-10})  # fmt: skip
     x0 = NOM.state(Stance.LEFT, 0.1)
     x0[[3, 4]] += [0.03, 0.05]  # a small push
@@ -287,6 +287,7 @@ def test_the_smooth_plans_sensitivity_is_its_finite_difference(binding):
         x0[7] = -0.18
     plan = mpc.solve(x0, Stance.LEFT, 0.1)
     assert plan.ok and plan.sensitivity is not None, plan.message
+    assert StlMpc(spec="mpc").solve(x0, Stance.LEFT, 0.1).sensitivity is None  # only on request
     backend = mpc._backend("mpc", Stance.LEFT)
     if binding:
         assert backend.lin is not None and np.isclose(np.abs(plan.x[..., 7]).max(), 0.2, atol=1e-3)

@@ -87,7 +87,7 @@ def test_a_refined_plan_is_the_re_solved_plan_to_first_order():
     from stlc.loco.rom import NominalGait, Stance, flow
     from stlc.sim.planners import RomPlanner
 
-    mpc = StlMpc(spec="mpc", options={"tol": 1e-9, "acceptable_tol": 1e-9})
+    mpc = StlMpc(spec="mpc", sensitivity=True, options={"tol": 1e-9, "acceptable_tol": 1e-9})
     planner = RomPlanner(mpc, mpc.gait)
     x0 = NominalGait.of(mpc.gait).state(Stance.LEFT, 0.1)
     ref = planner.plan(_estimate(0.1, x0), None)

@@ -83,7 +83,9 @@ class StlMpc:
     smooth backend linearised (``collision_form="linear"``, the default) or exactly
     (``"exact"``; :mod:`stlc.loco.mpc_smooth` says what each costs). ``k`` and ``method`` set
     the smooth robustness; ``options`` go to the backend (smooth: IPOPT
-    options; mip: see :mod:`stlc.loco.mpc_mip`). ``budget`` (CPU seconds, optional): once
+    options; mip: see :mod:`stlc.loco.mpc_mip`). ``sensitivity``: each smooth plan carries
+    its derivative in the measured CoM state (:attr:`LocoPlan.sensitivity`; the MuJoCo loop's
+    refinement reads it). ``budget`` (CPU seconds, optional): once
     a solve has spent it and has a plan, the later specs of the chain are not tried (a
     real-time loop's deadline; the backend's own limit, e.g. IPOPT's ``max_cpu_time``, bounds
     each call).
@@ -109,6 +111,7 @@ class StlMpc:
         options: Mapping[str, Any] | None = None,
         name: str | None = None,
         budget: float | None = None,
+        sensitivity: bool = False,
     ) -> None:
         if backend not in BACKENDS:
             choices = ", ".join(BACKENDS)
@@ -148,6 +151,7 @@ class StlMpc:
         if budget is not None and not (math.isfinite(budget) and budget > 0):
             raise DataError(f"StlMpc: budget must be a time > 0 s, got {budget}")
         self.budget = budget
+        self.sensitivity = bool(sensitivity)
         self.name = name or f"{backend}-mpc"
         self._module = importlib.import_module(BACKENDS[backend])
         self._backends: dict[tuple[str, Stance], MpcBackend] = {}
@@ -173,6 +177,7 @@ class StlMpc:
             method=self.method,
             options=self.options,
             on_stones=self.stones is not None,
+            sensitivity=self.sensitivity,
         )
 
     # ------------------------------------------------------------------ Planner

@@ -50,6 +50,9 @@ class MpcProblem:
     """The backend's own options."""
     on_stones: bool = False
     """Whether the specs place the footholds on stepping stones."""
+    sensitivity: bool = False
+    """Whether each plan carries its sensitivity to the measured state (smooth backend; ~6 ms
+    a solve, read only by a loop that refines late plans)."""
 
     @property
     def knots(self) -> Knots:

@@ -38,15 +38,16 @@ world position are its parameters. Each solve starts from the shifted previous p
 the previous solve used the same NLP, from its multipliers. IPOPT is built and read by
 :mod:`stlc.synth.ipopt`.
 
-Every plan carries its sensitivity to the measured CoM state (:attr:`LocoPlan.sensitivity`,
-:class:`_Sensitivity`: the barrier KKT system at IPOPT's solution, checked against finite
-differences of re-solves), from which the MuJoCo adapter moves a late plan to the state at its
-arrival (:meth:`stlc.sim.planners.RomPlanner.refine`). It costs ~6 ms a solve (N = 2 with the
-MLPs: 1.8 ms to evaluate the KKT matrix, 3 ms of sparse LU). The plan is a smooth function of
-the state only nearby: from the nominal state its first order holds to 0.1 mm for a 2 mm/s
-change of v_y, but a 5-10 mm/s change can move the re-solved foothold onto another branch
-(42 mm against the first order's 2 mm at k = 10; at k = 3 or 5 no such jump in the same
-sample, docs/sim-mpc.md).
+On request (``MpcProblem.sensitivity``) every plan carries its sensitivity to the measured
+CoM state (:attr:`LocoPlan.sensitivity`, :class:`_Sensitivity`: the barrier KKT system at
+IPOPT's solution, checked against finite differences of re-solves), from which the MuJoCo
+adapter moves a late plan to the state at its arrival
+(:meth:`stlc.sim.planners.RomPlanner.refine`). It costs ~6 ms a solve (N = 2 with the MLPs:
+1.8 ms to evaluate the KKT matrix, 3 ms of sparse LU). The plan is a smooth function of the
+state only nearby: from the nominal state its first order holds to 0.1 mm for a 2 mm/s change
+of v_y, but a 5-10 mm/s change can move the re-solved foothold onto another branch (42 mm
+against the first order's 2 mm at k = 10; at k = 3 or 5 no such jump in the same sample,
+docs/sim-mpc.md).
 """
 
 from __future__ import annotations
@@ -183,7 +184,8 @@ class Backend:
             free = {"x": w, "p": p, "f": objective, "g": ca.vertcat(*eq)}
             self._nlps[False] = ipopt.nlpsol("stl_mpc_free", free, options)
         self.rho_fn = ca.Function("rho", [w, p], [rho])
-        self._sensitivity = _Sensitivity(w, p, objective, G, x0, n_eq, self.n_base)
+        self._sensitivity = (_Sensitivity(w, p, objective, G, x0, n_eq, self.n_base)
+                             if problem.sensitivity else None)  # fmt: skip
         # the lifted variables' values at a point of the base variables (a consistent start)
         self.lift_fn = ca.Function("lift", [base, p], [lifted.values])
         self.sizes = {
@@ -266,7 +268,8 @@ class Backend:
             return Result(None, "; ".join(messages))
         rho = float(self.rho_fn(w, p))
         message = "; ".join(messages)
-        sensitivity = self._sensitivity(w, p, *self._lam, lbx, ubx, args["lbg"])
+        sensitivity = (None if self._sensitivity is None
+                       else self._sensitivity(w, p, *self._lam, lbx, ubx, args["lbg"]))  # fmt: skip
         plan = LocoPlan(x=xs, u=us, T=Ts, stance=self.legs, status=kept, message=message,
                         rho=rho, sensitivity=sensitivity)  # fmt: skip
         return Result(plan, message)

@@ -168,7 +168,7 @@ def _stl_mpc(backend: str) -> Callable[[GaitParams, tuple[float, float]], RomPla
         from stlc.loco.mpc import StlMpc
 
         walking = dataclasses.replace(gait, v_nom=v[0]) if v[0] > 0 else gait
-        flat = {"k": SIM_SHARPNESS} if stones is None else {}
+        flat = {"k": SIM_SHARPNESS, "sensitivity": True} if stones is None else {}
         mpc = StlMpc(backend=backend, gait=walking, collision=CollisionModel.load(),
                      stones=stones, **flat)  # fmt: skip
         return RomPlanner(mpc, gait, refine=stones is None)
