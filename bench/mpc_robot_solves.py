@@ -30,10 +30,10 @@ from pathlib import Path
 import numpy as np
 
 from stlc.errors import DataError, StlcError
-from stlc.loco.collision import CollisionModel
 from stlc.loco.mpc import StlMpc
 from stlc.loco.push import Push
 from stlc.sim.episode import EpisodeConfig, run_episode
+from stlc.sim.planners import PLANNERS
 from stlc.sim.scene import Scene
 
 SPEED = 0.3
@@ -86,7 +86,8 @@ def push_argument(text: str) -> Push:
 def replay(paths: list[Path], ipopt: dict) -> None:
     solves = [s for p in paths for s in load(p)]
     gait = EpisodeConfig(controller="rom-smooth-mpc", speed=SPEED).gait(Scene().robot.mass)
-    mpc = StlMpc(backend="smooth", gait=gait, collision=CollisionModel.load(), options=ipopt)
+    mpc = PLANNERS["rom-smooth-mpc"](gait, (SPEED, 0.0)).planner  # the loop's own MPC
+    mpc.options.update(ipopt)  # before its NLPs are built
     mpc.prepare()
     rows = []
     for s in solves:

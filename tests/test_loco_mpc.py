@@ -9,7 +9,7 @@ import pytest
 from stlc.loco.alip import RomAlipPlanner
 from stlc.loco.mpc import StlMpc
 from stlc.loco.riemannian import RiemannianBox
-from stlc.loco.rom import GaitParams, NominalGait, Stance, mirror, reset, taylor_step
+from stlc.loco.rom import GaitParams, NominalGait, Stance, flow, mirror, reset, taylor_step
 from stlc.loco.romsim import simulate
 from stlc.loco.specs import REACH_MARGIN, footholds_on_stones, load_specs, spec_params
 from stlc.loco.stones import Stones, foothold_sequence
@@ -168,6 +168,26 @@ def test_a_spent_budget_stops_the_spec_chain():
     for bad in (0.0, -1.0, float("nan")):
         with pytest.raises(DataError, match="budget"):
             StlMpc(budget=bad)
+
+
+def test_a_sticky_chain_starts_a_step_where_it_fell_to():
+    """``sticky``: once a step's chain has fallen to a weaker spec (pushed forward and
+    sideways, no plan keeps a keyframe in every step's region), the step's later solves start
+    at that spec; the next step starts at the strongest again. Without it every solve tries
+    the strongest spec first."""
+    x = NOM.state(Stance.LEFT, 0.2)
+    x[3] += 0.2
+    x[4] += 0.4
+    later = flow(x, np.zeros(3), 0.03, GAIT)
+    for sticky in (True, False):
+        mpc = StlMpc(sticky=sticky)
+        first = mpc.solve(x, Stance.LEFT, 0.2)
+        assert first.spec == "mpc" and first.message.startswith("mpc_each:"), first.message
+        second = mpc.solve(later, Stance.LEFT, 0.23)
+        assert second.ok and second.rho_check > 0
+        assert second.message.startswith("mpc_each:") is not sticky, second.message
+        step = mpc.solve(NOM.state(Stance.RIGHT, 0.0), Stance.RIGHT, 0.0)
+        assert step.message.startswith("mpc_each:"), step.message
 
 
 @pytest.mark.parametrize("backend", ["smooth", "mip"])

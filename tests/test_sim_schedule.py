@@ -116,15 +116,16 @@ def test_after_a_touchdown_the_continuation_bridges_until_a_plan_of_the_new_step
     _run(s, 0.0, 0.33)  # a plan made at 0.305 s is still pending at the touchdown
     pending_before = s._pending is not None
     refs = _run(s, 0.33, 0.45, stance=Stance.RIGHT, t_touchdown=0.33, p_sw=(-0.2, 0.3, 0.0))
-    assert pending_before and s.stats.dropped == 1  # made for the left step: never used
+    assert pending_before and s.stats.dropped == 1  # made for the left step: abandoned
     bridge = refs[0][1]
     assert bridge.stance is Stance.RIGHT and bridge.footholds[0][0] == 0.2  # the continuation
     new = [r for t, r in refs if r.t0 >= 0.33 and r is not bridge]
-    # re-planned as soon as the solver is free (the old step's solve ends at 0.335) ...
-    assert new and new[0].t0 == pytest.approx(0.335)
+    # re-planned at the touchdown (the old step's solve, due at 0.335, is abandoned) ...
+    assert new and new[0].t0 == pytest.approx(0.33)
+    assert 0.305 not in [r.t0 for _, r in refs]  # ... whose plan is never used
     first_use = next(t for t, r in refs if r is new[0])
-    assert first_use == pytest.approx(0.365)  # ... and used a latency later
-    assert s.stats.held == pytest.approx(0.035, abs=TICK)
+    assert first_use == pytest.approx(0.36)  # ... and used a latency later
+    assert s.stats.held == pytest.approx(0.03, abs=TICK)
 
 
 class Refining(Scripted):

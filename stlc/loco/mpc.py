@@ -88,7 +88,9 @@ class StlMpc:
     refinement reads it). ``budget`` (CPU seconds, optional): once
     a solve has spent it and has a plan, the later specs of the chain are not tried (a
     real-time loop's deadline; the backend's own limit, e.g. IPOPT's ``max_cpu_time``, bounds
-    each call).
+    each call). ``sticky``: within a step, a solve starts the chain at the spec the step's
+    last plan was for (a stronger spec that could not be met earlier in the step is not tried
+    again until the next step; after a push this halves the solves of the MuJoCo loop).
     """
 
     def __init__(
@@ -112,6 +114,7 @@ class StlMpc:
         name: str | None = None,
         budget: float | None = None,
         sensitivity: bool = False,
+        sticky: bool = False,
     ) -> None:
         if backend not in BACKENDS:
             choices = ", ".join(BACKENDS)
@@ -152,6 +155,7 @@ class StlMpc:
             raise DataError(f"StlMpc: budget must be a time > 0 s, got {budget}")
         self.budget = budget
         self.sensitivity = bool(sensitivity)
+        self.sticky = bool(sticky)
         self.name = name or f"{backend}-mpc"
         self._module = importlib.import_module(BACKENDS[backend])
         self._backends: dict[tuple[str, Stance], MpcBackend] = {}
@@ -211,18 +215,14 @@ class StlMpc:
         starts = [s for s in (shifted, alip) if s is not None]
         chosen: LocoPlan | None = None
         messages = []
-        for name in self.specs:
+        same_step = prev is not None and prev.stance[0] is stance and elapsed > prev.elapsed
+        sticks = self.sticky and same_step and prev.ok and prev.spec in self.specs
+        first = self.specs.index(prev.spec) if sticks else 0
+        for name in self.specs[first:]:
             formula = self.formulas[name]
             guess = max(starts, key=lambda s: self.check(s, formula))
             backend = self._backend(name, stance)
-            continuing = (
-                guess is shifted
-                and prev is not None
-                and prev.ok
-                and prev.spec == name
-                and prev.stance[0] is stance
-                and elapsed > prev.elapsed
-            )
+            continuing = guess is shifted and same_step and prev.ok and prev.spec == name
             result = backend.solve(x, elapsed, origin, guess, bounds0, continuing)
             messages.append(f"{name}: {result.message}")
             if result.plan is None:

@@ -159,16 +159,19 @@ SIM_SHARPNESS = 5.0
 
 def _stl_mpc(backend: str) -> Callable[[GaitParams, tuple[float, float]], RomPlanner]:
     """The STL-MPC (stlc.loco.mpc) through RomPlanner, with the self-collision constraint (7)
-    of the shipped MLPs (eps = 0.03 m) and the smooth robustness at :data:`SIM_SHARPNESS`; its
-    nominal gait (the Riemannian region's centre) walks at the commanded forward speed;
-    ``stones`` (world frame) switch it to the stones specs."""
+    of the shipped MLPs (eps = 0.03 m), the smooth robustness at :data:`SIM_SHARPNESS` and a
+    sticky spec chain (``StlMpc(sticky=True)``: after a push, a step whose chain fell to the
+    weaker spec does not solve the stronger one again at every re-plan, which doubled the
+    solve times where they matter most; docs/sim-mpc.md); its nominal gait (the Riemannian
+    region's centre) walks at the commanded forward speed; ``stones`` (world frame) switch it
+    to the stones specs (StlMpc's defaults otherwise)."""
 
     def make(gait: GaitParams, v: tuple[float, float], stones: Any = None) -> RomPlanner:
         from stlc.loco.collision import CollisionModel
         from stlc.loco.mpc import StlMpc
 
         walking = dataclasses.replace(gait, v_nom=v[0]) if v[0] > 0 else gait
-        flat = {"k": SIM_SHARPNESS, "sensitivity": True} if stones is None else {}
+        flat = {"k": SIM_SHARPNESS, "sensitivity": True, "sticky": True} if stones is None else {}
         mpc = StlMpc(backend=backend, gait=walking, collision=CollisionModel.load(),
                      stones=stones, **flat)  # fmt: skip
         return RomPlanner(mpc, gait, refine=stones is None)

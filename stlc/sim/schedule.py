@@ -10,8 +10,9 @@ latest state as soon as a solve has finished):
 - the next plan starts as soon as the last one has arrived, but not more often than every
   ``period`` seconds (200 Hz), and at once after a touchdown;
 - no plan is started in the last ``freeze`` seconds before the touchdown of the reference in
-  use (the foot is landing), and a plan that arrives after the step it was made for has ended
-  is dropped;
+  use (the foot is landing), and a solve still running at a touchdown is abandoned there (a
+  planner with one solver interrupts it: its plan is for a step that has ended) and the new
+  step's first plan starts at once;
 - the first plan of an episode is made before it starts (in use at t = 0);
 - after a touchdown, until a plan made in the new step arrives, the controller follows the
   planner's ``continuation`` (for a ROM plan: its next step, from where the feet are) or, for
@@ -87,7 +88,7 @@ class PlanningStats:
     """The CPU time each plan took, measured whatever the latency rule."""
     ages: list[float] = field(default_factory=list)
     dropped: int = 0
-    """Plans that arrived after their step had ended."""
+    """Solves abandoned at a touchdown (their step had ended)."""
     fallbacks: int = 0
     """Plans the planner flagged as fallbacks (a failed solve; ``fell_back`` of the planner)."""
     held: float = 0.0
@@ -161,6 +162,9 @@ class PlanSchedule:
                 self.stats.dropped += 1
             self._pending = None
         if self.current.stance is not est.stance:  # touchdown before a plan of this step
+            if self._pending is not None:  # a solve for the step that ended: abandoned
+                self.stats.dropped += 1
+                self._pending = None
             bridge = self.planner.continuation(est)
             self._holding = bridge is None
             self.current = self._hold(est) if bridge is None else bridge
