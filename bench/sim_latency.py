@@ -8,6 +8,7 @@ episode as it ends: outcome, solve times, plan ages, dropped plans, time on a co
 
     PYTHONPATH=. python bench/sim_latency.py --latency cpu --out out/sim_latency_cpu.csv
     PYTHONPATH=. python bench/sim_latency.py --latency 0.045 --out out/sim_latency_45.csv
+    PYTHONPATH=. python bench/sim_latency.py --random 40 --seed 2026 --out out/sim_latency_r40.csv
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import csv
 from pathlib import Path
 
 from stlc.errors import StlcError
-from stlc.loco.push import Push
+from stlc.loco.push import Push, random_pushes
 from stlc.sim.episode import EpisodeConfig, run_episode
 from stlc.sim.schedule import parse_latency
 
@@ -39,12 +40,16 @@ def main() -> None:
     ap.add_argument("--controller", default="rom-smooth-mpc")
     ap.add_argument("--latency", type=_latency, default="cpu", help="cpu, wall or seconds")
     ap.add_argument("--push", action="append", help="pushes F@DEG:PHASE (default: the 24)")
+    ap.add_argument("--random", type=int, metavar="N",
+                    help="instead: N random pushes (stlc sim --sweep --random's draw)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of --random")
     ap.add_argument("--out", type=Path, default=Path("out/sim_latency.csv"))
     args = ap.parse_args()
     args.out.parent.mkdir(parents=True, exist_ok=True)
     rows = []
-    pushes = args.push or PUSHES
     try:
+        pushes = ([str(p) for p in random_pushes(args.random, args.seed)] if args.random
+                  else args.push or PUSHES)  # fmt: skip
         configs = [EpisodeConfig(controller=args.controller, duration=5.0, speed=0.3,
                                  push=Push.parse(text), push_after=2.0, latency=args.latency,
                                  stop_when_decided=True) for text in pushes]  # fmt: skip
