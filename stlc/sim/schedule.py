@@ -88,7 +88,7 @@ class PlanningStats:
     """The CPU time each plan took, measured whatever the latency rule."""
     ages: list[float] = field(default_factory=list)
     dropped: int = 0
-    """Solves abandoned at a touchdown (their step had ended)."""
+    """Solves abandoned at a touchdown, or arriving at it (their step had ended)."""
     fallbacks: int = 0
     """Plans the planner flagged as fallbacks (a failed solve; ``fell_back`` of the planner)."""
     held: float = 0.0
