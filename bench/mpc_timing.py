@@ -36,13 +36,15 @@ VARIANTS: dict[str, dict] = {
     "smooth": {"backend": "smooth"},
     # the smooth robustness's sharpness of the MuJoCo MPC (stlc.sim.planners.SIM_SHARPNESS)
     "smooth-k5": {"backend": "smooth", "k": 5.0},
+    # and its sticky spec chain (stlc.sim.planners._stl_mpc)
+    "smooth-k5-sticky": {"backend": "smooth", "k": 5.0, "sticky": True},
     "mip": {"backend": "mip", "options": {"timing": "fixed"}},
     "mip-search": {"backend": "mip", "options": {"timing": "search"}},
 }
 
 #: The ratios of median times printed (variant, baseline) when both ran.
-RATIOS = (("smooth-k5", "smooth"), ("mip", "smooth"), ("mip-search", "smooth"),
-          ("mip-search", "mip"))
+RATIOS = (("smooth-k5", "smooth"), ("smooth-k5-sticky", "smooth-k5"), ("mip", "smooth"),
+          ("mip-search", "smooth"), ("mip-search", "mip"))
 
 #: Pushes of the default run: recoverable ones from four directions and phases.
 PUSHES = ("200@270:0.25", "160@90:0.5", "240@0:0", "200@180:0.75")
