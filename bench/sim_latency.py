@@ -48,8 +48,8 @@ def main() -> None:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     rows = []
     try:
-        pushes = ([str(p) for p in random_pushes(args.random, args.seed)] if args.random
-                  else args.push or PUSHES)  # fmt: skip
+        pushes = (args.push or PUSHES if args.random is None
+                  else [str(p) for p in random_pushes(args.random, args.seed)])  # fmt: skip
         configs = [EpisodeConfig(controller=args.controller, duration=5.0, speed=0.3,
                                  push=Push.parse(text), push_after=2.0, latency=args.latency,
                                  stop_when_decided=True) for text in pushes]  # fmt: skip
