@@ -1,6 +1,9 @@
 """Whole-body controller pieces against independent computations (scipy rotations, finite
 differences of MuJoCo kinematics) and its torque limits."""
 
+import dataclasses
+import math
+
 import mujoco
 import numpy as np
 import pytest
@@ -65,3 +68,39 @@ def test_torques_stay_within_the_motor_limits(scene):
         assert np.all(np.abs(tau[order]) <= limits + 1e-9)
         np.testing.assert_allclose(d.ctrl * m.actuator_gear[:, 0], tau)
         assert np.any(np.isclose(np.abs(tau[order]), limits))  # clipping did happen
+
+
+def _yaw_robot(scene, psi):
+    """Turn the whole robot about world z by ``psi`` (the pelvis free joint's quaternion)."""
+    d, r = scene.data, scene.robot
+    q = d.qpos[r.free_qpos + 3 : r.free_qpos + 7]
+    turned = Rotation.from_euler("z", psi) * Rotation.from_quat(q, scalar_first=True)
+    d.qpos[r.free_qpos + 3 : r.free_qpos + 7] = turned.as_quat(scalar_first=True)
+    mujoco.mj_kinematics(scene.model, d)
+
+
+@pytest.mark.parametrize("psi", [0.0, 0.4, 3.1])
+def test_the_swing_foot_faces_the_reference_heading_within_a_window_of_the_stance_foot(scene, psi):
+    m, d, r = scene.model, scene.data, scene.robot
+    gait = GaitParams(mass=r.mass, v_nom=0.3)
+    scene.reset_on_gait(gait)
+    _yaw_robot(scene, psi)
+    mujoco.mj_forward(m, d)
+    for side in SIDES:  # both feet face the pelvis heading on the gait's reference pose
+        assert abs(math.remainder(r.foot_heading(d, side) - psi, math.tau)) < 1e-6
+    wbc = WholeBodyController(scene)
+    w = wbc.gains.swing_heading_window
+    est = Estimator(scene, StepClock(Stance.LEFT, 0.0, gait.T_nom)).estimate()
+    ref = AlipPlanner(gait, velocity=(0.3, 0.0)).plan(est)
+    for offset, expected in [(0.0, 0.0), (0.5 * w, 0.5 * w), (0.3, w), (-0.3, -w), (3.0, w)]:
+        ref = dataclasses.replace(ref, pelvis_yaw=psi + offset)
+        got = wbc.swing_heading(ref.pelvis_yaw, "left")
+        assert abs(math.remainder(got - (psi + expected), math.tau)) < 1e-9
+        # the swing IK's pose realises it (MuJoCo's kinematics of the solution)
+        wbc.reset()
+        wbc.torques(est, ref)
+        probe = mujoco.MjData(m)
+        probe.qpos[:] = d.qpos
+        probe.qpos[r.legs["right"].qpos_slice] = wbc._ik_q0
+        mujoco.mj_kinematics(m, probe)
+        assert abs(math.remainder(r.foot_heading(probe, "right") - got, math.tau)) < 1e-3

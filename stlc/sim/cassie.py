@@ -22,6 +22,7 @@ nowhere else. Names follow the model: ``f"{side}-{part}"``.
 from __future__ import annotations
 
 import functools
+import math
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -294,6 +295,12 @@ class Cassie:
         leg = self.legs[side]
         b = leg.body["foot"]
         return data.xpos[b] + data.xmat[b].reshape(3, 3) @ leg.foot_point
+
+    def foot_heading(self, data: mujoco.MjData, side: str) -> float:
+        """World heading (rad) of the foot's heel-to-toe axis, from its two sites (after
+        ``mj_kinematics``)."""
+        front, back = (data.site_xpos[self.model.site(f"{side}_{s}").id] for s in FOOT_SITES)
+        return math.atan2(front[1] - back[1], front[0] - back[0])
 
     def com(self, data: mujoco.MjData) -> np.ndarray:
         """World position of the whole-body centre of mass (after ``mj_kinematics`` and

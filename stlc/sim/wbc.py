@@ -27,7 +27,14 @@ ground: solved with the stance-loaded deflection at lift-off, the knee would hol
 spring, whose release then pushes the robot up off the old stance foot;
 every ``ik_every`` ticks, warm-started, and moved on with the joint velocity J^+ v_ref in
 between), tracked by joint PD with that velocity feed-forward and gravity/Coriolis compensation
-(``qfrc_bias``).
+(``qfrc_bias``). The swing foot faces the reference heading, but never more than
+``swing_heading_window`` (5 deg) from the stance foot's measured heading. Measured
+(docs/sim-mpc.md): in a step after a hard push the stance foot spins on the ground by 15-20 deg
+while its normal force dips to 35-160 N (pushes at 120 and 270 deg, both planners); a swing foot
+that kept facing the reference heading then yawed the two hips in opposite senses, which
+brought the shins together by ~45 mm more than the collision MLPs (trained on feet facing the
+pelvis heading) predicted. With the window, the STL-MPC's `self-collision` outcomes in the
+s = 0.5 row at 70 ms went from 14 to 1.
 
 Joint limits: swing targets are kept ``limit_margin`` inside the joint ranges (the knee's range
 also keeps the four-bar's tarsus inside its own), and any motor joint of either leg that enters
@@ -78,6 +85,9 @@ class Gains:
     ik_every: int = 8
     """Swing IK period in control ticks (8 = 250 Hz at the 0.5 ms timestep); in between, the
     joint targets move with the velocity feed-forward."""
+    swing_heading_window: float = math.radians(5.0)
+    """The swing foot faces the reference heading kept within this angle (rad) of the stance
+    foot's measured heading (the module docstring says why)."""
     ik_tol: float = 1e-4
     """Convergence tolerance of the swing IK (m)."""
     ik_tolerance: float = 0.02
@@ -173,6 +183,13 @@ class WholeBodyController:
         self._t_switch = -np.inf
         self.ik_error = 0.0
 
+    def swing_heading(self, heading: float, stance: str) -> float:
+        """The swing foot's heading (rad): ``heading`` kept within
+        :attr:`Gains.swing_heading_window` of the ``stance`` foot's measured heading."""
+        h = self.scene.robot.foot_heading(self.scene.data, stance)
+        w = self.gains.swing_heading_window
+        return h + min(max(math.remainder(heading - h, math.tau), -w), w)
+
     def _swing_springs(self, side: str, est: RomEstimate) -> tuple[float, float]:
         """Spring deflections for the swing IK: as measured once the foot is off the ground, at
         rest while it still touches it."""
@@ -209,7 +226,7 @@ class WholeBodyController:
                 sw,
                 p_world - est.pelvis_pos,
                 d.xquat[sc.robot.pelvis],
-                foot_yaw=ref.pelvis_yaw - est.pelvis_yaw,
+                foot_yaw=self.swing_heading(ref.pelvis_yaw, st) - est.pelvis_yaw,
                 springs=self._swing_springs(sw, est),
                 q0=self._ik_q0,
                 best_effort=True,
