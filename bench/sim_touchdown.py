@@ -1,0 +1,80 @@
+"""The double support after each touchdown in MuJoCo: what the ROM state at the switch misses.
+
+For one episode (a controller, a planning latency, optionally a push), at every touchdown after
+``--settle`` seconds: the old stance foot's normal force at the switch, its remaining impulse
+(until it leaves the ground) over that force, and how far the LIPM flow of the ROM state at the
+switch lands from the measured v_lip ``--ahead`` later (past the ~30 ms double support): with
+the estimate's v_lip = (L_y, -L_x) / (m h), and with it corrected for the old foot's remaining
+load, v_lip - F_old ``--unload-time`` p_old / (m h) (p_old the old foot point, stance frame; a
+candidate cure, measured and not adopted: docs/sim-mpc.md).
+
+    PYTHONPATH=. python bench/sim_touchdown.py --controller rom-smooth-mpc --latency 0.07
+    PYTHONPATH=. python bench/sim_touchdown.py --controller rom-smooth-mpc --latency 0.07 \\
+        --push 200@90:0.5
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from stlc.loco.push import Push
+from stlc.loco.rom import Stance
+from stlc.sim.episode import EpisodeConfig, run_episode
+from stlc.sim.schedule import parse_latency
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--controller", default="rom-smooth-mpc")
+    ap.add_argument("--latency", type=parse_latency, default=0.07)
+    ap.add_argument("--push", type=Push.parse, default=None)
+    ap.add_argument("--duration", type=float, default=6.0)
+    ap.add_argument("--settle", type=float, default=1.0)
+    ap.add_argument("--ahead", type=float, default=0.025, help="seconds after the switch")
+    ap.add_argument("--unload-time", type=float, default=0.0142,
+                    help="the correction's remaining impulse over F_old (s)")
+    args = ap.parse_args()
+    config = EpisodeConfig(controller=args.controller, duration=args.duration, speed=0.3,
+                           latency=args.latency, push=args.push, push_after=2.0)  # fmt: skip
+    gait = config.gait(1.0)
+    ticks: list[tuple] = []
+
+    def hook(scene, est):
+        old = "right" if est.stance is Stance.LEFT else "left"
+        f_old, mh = est.foot_force[old], scene.robot.mass * gait.h
+        corrected = est.v_lip[:2] - f_old * args.unload_time / mh * est.p_sw[:2]
+        ticks.append((est.t, est.switched, f_old, est.p_com[:2].copy(), est.v_lip[:2].copy(),
+                      corrected))  # fmt: skip
+
+    result = run_episode(config, hook=hook)
+    print(f"{args.controller} at {args.latency} s, push {args.push}: {result.outcome.reason}")
+    dt = float(np.median(np.diff([k[0] for k in ticks])))
+    n, w = round(args.ahead / dt), gait.omega
+    ratios, errors = [], []
+    print(" switch (s) | F_old (N) | impulse / F_old (ms) | flow error v_lip, corrected (mm/s)")
+    for i, (t, switched, f_old, p, v, v_c) in enumerate(ticks[: len(ticks) - n]):
+        if not switched or t < args.settle or f_old <= 0.0:
+            continue
+        j = i
+        while j < len(ticks) and ticks[j][2] > 0.0:
+            j += 1
+        impulse = dt * sum(k[2] for k in ticks[i:j])
+        t1, v1 = ticks[i + n][0], ticks[i + n][4]
+        s, c = np.sinh(w * (t1 - t)), np.cosh(w * (t1 - t))  # the LIPM flow of (p, v0)
+        err = [1e3 * (p * w * s + v0 * c - v1) for v0 in (v, v_c)]
+        ratios.append(impulse / f_old)
+        errors.append(np.abs(err))
+        print(f" {t:10.3f} | {f_old:9.0f} | {1e3 * impulse / f_old:20.1f} | "
+              f"{np.round(err[0]).tolist()}, {np.round(err[1]).tolist()}")  # fmt: skip
+    if errors:
+        e = np.mean(errors, axis=0)
+        print(f"impulse / F_old: median {1e3 * np.median(ratios):.1f} ms "
+              f"({1e3 * min(ratios):.1f}-{1e3 * max(ratios):.1f}); mean |flow error| (x, y) "
+              f"with v_lip {np.round(e[0], 1).tolist()} mm/s, "
+              f"corrected {np.round(e[1], 1).tolist()} mm/s")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
