@@ -39,6 +39,11 @@ baseline does. Measured
 with the STL-MPC in the loop (0.3 m/s, 4 s): fed the whole-body velocity, its lateral steps
 scattered from -0.46 to +0.03 m about the stance foot and the keyframes' rho_riem went down to
 -2.4; fed v_lip, steps regular to ~2 cm and keyframes at rho_riem 0.7-0.8.
+
+What v_lip does not see: for ~30 ms after a touchdown the old stance foot still carries ~300
+N, whose moment about the new foot makes the LIPM flow of the state at the switch miss the
+velocity 25 ms later by ~58 mm/s laterally (``bench/sim_touchdown.py``). Correcting v_lip for
+it regularised the nominal walk but cost push recoveries (docs/sim-mpc.md), so it is not done.
 """
 
 from __future__ import annotations

@@ -33,8 +33,9 @@ between), tracked by joint PD with that velocity feed-forward and gravity/Coriol
 while its normal force dips to 35-160 N (pushes at 120 and 270 deg, both planners); a swing foot
 that kept facing the reference heading then yawed the two hips in opposite senses, which
 brought the shins together by ~45 mm more than the collision MLPs (trained on feet facing the
-pelvis heading) predicted. With the window, the STL-MPC's `self-collision` outcomes in the
-s = 0.5 row at 70 ms went from 14 to 1.
+pelvis heading) predicted. With the window, the STL-MPC's `self-collision` outcomes went from 14
+to 6 in the s = 0.5 row at 70 ms and from 62 to 38 over the 432 grid (ALIP's from 8 to 2 in
+each); recovered counts unchanged.
 
 Joint limits: swing targets are kept ``limit_margin`` inside the joint ranges (the knee's range
 also keeps the four-bar's tarsus inside its own), and any motor joint of either leg that enters
