@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from stlc.commands.options import parsed_by
 from stlc.errors import DataError, StlcError
 from stlc.loco.mpc import StlMpc
 from stlc.loco.push import Push
@@ -76,12 +77,6 @@ def load(path: Path) -> list[dict]:
     return solves
 
 
-def push_argument(text: str) -> Push:
-    try:
-        return Push.parse(text)
-    except StlcError as err:
-        raise argparse.ArgumentTypeError(str(err)) from None
-
 
 def replay(paths: list[Path], ipopt: dict) -> None:
     solves = [s for p in paths for s in load(p)]
@@ -121,7 +116,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="command", required=True)
     c = sub.add_parser("capture", help="run one MuJoCo episode and store its solves")
-    c.add_argument("--push", type=push_argument, help="F@DEG:S (default: none, a nominal walk)")
+    c.add_argument("--push", type=parsed_by(Push.parse),
+                   help="F@DEG:S (default: none, a nominal walk)")
     c.add_argument("--duration", type=float, default=5.0)
     c.add_argument("--latency", type=float, default=0.03, help="fixed planning latency (s)")
     c.add_argument("--out", type=Path, required=True)

@@ -16,6 +16,7 @@ import sys
 
 import numpy as np
 
+from stlc.commands.options import parsed_by
 from stlc.errors import StlcError
 from stlc.loco.push import Push
 from stlc.sim.episode import EpisodeConfig, run_episode
@@ -28,9 +29,9 @@ EPS = 0.03  # the threshold of constraint (7) (m)
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--controller", default="rom-smooth-mpc")
-    ap.add_argument("--push", type=Push.parse, default=Push.parse("80@90:0.5"))
+    ap.add_argument("--push", type=parsed_by(Push.parse), default=Push.parse("80@90:0.5"))
     ap.add_argument("--speed", type=float, default=0.3)
-    ap.add_argument("--latency", type=parse_latency, default=0.03)
+    ap.add_argument("--latency", type=parsed_by(parse_latency), default=0.03)
     ap.add_argument("--out", default="out/sim_crossed.png")
     ap.add_argument("--video", default=None, help="also write the pushed episode as MP4")
     args = ap.parse_args()

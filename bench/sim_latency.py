@@ -17,6 +17,7 @@ import argparse
 import csv
 from pathlib import Path
 
+from stlc.commands.options import parsed_by
 from stlc.errors import StlcError
 from stlc.loco.push import Push, random_pushes
 from stlc.sim.episode import EpisodeConfig, run_episode
@@ -28,17 +29,12 @@ FIELDS = ("push", "outcome", "reason", "plans", "dropped", "held", "solve_median
           "solve_max", "age_median", "age_p90", "age_max", "refine_median")
 
 
-def _latency(text: str) -> str | float:
-    try:
-        return parse_latency(text)
-    except StlcError as err:
-        raise argparse.ArgumentTypeError(str(err)) from None
-
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--controller", default="rom-smooth-mpc")
-    ap.add_argument("--latency", type=_latency, default="cpu", help="cpu, wall or seconds")
+    ap.add_argument("--latency", type=parsed_by(parse_latency), default="cpu",
+                    help="cpu, wall or seconds")
     ap.add_argument("--push", action="append", help="pushes F@DEG:PHASE (default: the 24)")
     ap.add_argument("--random", type=int, metavar="N",
                     help="instead: N random pushes (stlc sim --sweep --random's draw)")

@@ -19,6 +19,7 @@ import argparse
 
 import numpy as np
 
+from stlc.commands.options import parsed_by
 from stlc.loco.push import Push
 from stlc.loco.rom import Stance
 from stlc.sim.episode import EpisodeConfig, run_episode
@@ -28,8 +29,8 @@ from stlc.sim.schedule import parse_latency
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--controller", default="rom-smooth-mpc")
-    ap.add_argument("--latency", type=parse_latency, default=0.07)
-    ap.add_argument("--push", type=Push.parse, default=None)
+    ap.add_argument("--latency", type=parsed_by(parse_latency), default=0.07)
+    ap.add_argument("--push", type=parsed_by(Push.parse), default=None)
     ap.add_argument("--duration", type=float, default=6.0)
     ap.add_argument("--settle", type=float, default=1.0)
     ap.add_argument("--ahead", type=float, default=0.025, help="seconds after the switch")

@@ -20,6 +20,7 @@ import time
 
 import numpy as np
 
+from stlc.commands.options import parsed_by
 from stlc.loco.riemannian import RiemannianBox
 from stlc.sim.episode import EpisodeConfig, run_episode
 from stlc.sim.schedule import parse_latency
@@ -65,7 +66,7 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=20.0)
     ap.add_argument("--speed", type=float, default=0.3)
     ap.add_argument("--settle", type=float, default=2.0)
-    ap.add_argument("--latency", default="cpu", type=parse_latency)
+    ap.add_argument("--latency", default="cpu", type=parsed_by(parse_latency))
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
     rows = {}

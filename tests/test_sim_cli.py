@@ -38,7 +38,8 @@ def test_bad_input_is_one_line_and_status_1(tmp_path, capsys):
 def test_sweep_options_are_usage_errors(tmp_path, capsys):
     for argv in (["--sweep", "--speed", "0.3", "--workers", "0"],
                  ["--sweep", "--speed", "0.3", "--forces", ""],
-                 ["--sweep", "--speed", "0.3", "--phases", "0.5,x"]):
+                 ["--sweep", "--speed", "0.3", "--phases", "0.5,x"],
+                 ["--sweep", "--speed", "0.3", "--latency", "soon"]):
         try:
             main(["sim", *argv, "--out", str(tmp_path)])
         except SystemExit as stop:

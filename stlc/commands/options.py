@@ -5,10 +5,25 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from stlc.errors import DataError, StlcError
+
+
+def parsed_by(parse: Callable[[str], Any]) -> Callable[[str], Any]:
+    """argparse type from a parser that raises :class:`StlcError` on bad text (e.g.
+    ``Push.parse``, ``parse_latency``): its message becomes the usage error."""
+
+    def convert(text: str) -> Any:
+        try:
+            return parse(text)
+        except StlcError as err:
+            raise argparse.ArgumentTypeError(str(err)) from None
+
+    convert.__name__ = getattr(parse, "__name__", "value")  # argparse names it in errors
+    return convert
 
 
 def positive_int(text: str) -> int:

@@ -17,7 +17,7 @@ import argparse
 import os
 import sys
 
-from stlc.commands.options import natural_int, positive_int, writable_dir
+from stlc.commands.options import natural_int, parsed_by, positive_int, writable_dir
 
 HELP = "walk Cassie in MuJoCo (a planner + the whole-body controller), optionally pushed"
 
@@ -41,13 +41,9 @@ def _floats(text: str) -> tuple[float, ...]:
 
 
 def _latency(text: str) -> str | float:
-    from stlc.errors import DataError
-    from stlc.sim.schedule import parse_latency
+    from stlc.sim.schedule import parse_latency  # imported on use: it pulls in MuJoCo
 
-    try:
-        return parse_latency(text)
-    except DataError as err:
-        raise argparse.ArgumentTypeError(str(err)) from None
+    return parsed_by(parse_latency)(text)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

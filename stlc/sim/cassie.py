@@ -299,8 +299,12 @@ class Cassie:
     def foot_heading(self, data: mujoco.MjData, side: str) -> float:
         """World heading (rad) of the foot's heel-to-toe axis, from its two sites (after
         ``mj_kinematics``)."""
-        front, back = (data.site_xpos[self.model.site(f"{side}_{s}").id] for s in FOOT_SITES)
+        front, back = (data.site_xpos[i] for i in self._foot_sites[side])
         return math.atan2(front[1] - back[1], front[0] - back[0])
+
+    @functools.cached_property
+    def _foot_sites(self) -> dict[str, tuple[int, ...]]:
+        return {s: tuple(self.model.site(f"{s}_{n}").id for n in FOOT_SITES) for s in SIDES}
 
     def com(self, data: mujoco.MjData) -> np.ndarray:
         """World position of the whole-body centre of mass (after ``mj_kinematics`` and
