@@ -9,21 +9,19 @@ from stlc.sim.episode import EpisodeConfig, run_episode
 
 @pytest.mark.slow
 def test_the_smooth_stl_mpc_walks_5_s_in_mujoco():
-    """At a 70 ms planning latency (the solve's CPU time in the loop, rounded up), the plans
-    refined between solves."""
+    """Acceptance 1 over 5 s, at a 70 ms planning latency (the solve's CPU time in the loop,
+    rounded up), the plans refined between solves: after 2 s the speed within 0.03 m/s of the
+    command, the steps regular to 1 cm, every keyframe at rho_riem >= 0.5 of the nominal box
+    (measured over 20 s: 0.303 m/s, +/- 0.08 / 0.09 cm, rho_riem >= 0.90; docs/sim-mpc.md)."""
+    from stlc.sim.report import gait_figures
+
     r = run_episode(EpisodeConfig(controller="rom-smooth-mpc", duration=5.0, speed=0.3,
                                   latency=0.07))  # fmt: skip
     assert r.outcome.kind == "ok", r.outcome.reason  # no fall, no self-collision, no limit
-    t, x = r.log["t"], r.log["com_x"]
-    late = t >= 2.0
-    speed = np.polyfit(t[late], x[late], 1)[0]
-    # measured 0.255 m/s over 20 s (docs/sim-mpc.md): slower than commanded, not yet within 0.03
-    assert 0.22 < speed < 0.34
-    feet = np.array([s.foothold[:2] for s in r.steps[2:-1]])  # whole steps after 1 s
-    widths = np.abs(np.diff(feet[:, 1]))
-    # no crossed or splayed step (at 70 ms one step of 0.21 m in 8: the 20 s walk's widths are
-    # 0.32 +/- 0.022 m)
-    assert widths.min() > 0.18 and widths.max() < 0.42
+    f = gait_figures(r, settle=2.0, cpu_time=1.0)
+    assert abs(f["speed"] - 0.3) <= 0.03
+    assert f["steps"] >= 5 and f["length_std"] <= 0.01 and f["width_std"] <= 0.01
+    assert f["keyframes"] >= 5 and f["rho_min"] >= 0.5
     assert r.planning.summary()["plans"] > 50 and r.planning.solve_times[0] == 0.07
     assert len(r.planning.refine_times) > 100
 
@@ -108,3 +106,44 @@ def test_a_refined_plan_is_the_re_solved_plan_to_first_order():
     assert planner.refine(_estimate(0.15, off, t_touchdown=0.12), ref) is None
     planner.refines = False
     assert planner.refine(_estimate(0.15, off), ref) is None
+
+
+def test_the_rom_swing_foot_is_the_plans_own_path_in_a_steady_walk():
+    """RomPlanner (docs/sim-mpc.md, "Plans that keep"): in a steady walk a re-plan starts from
+    the swing foot where the plan in use has it on its own path (GaitReference.planned), not
+    where the executable reference (which starts and arrives at rest) has it, and the first plan
+    of a step waits out the double support; a plan that moves the foothold by more than
+    STEADY_MOVE ends that until the STEADY_AFTER-th touchdown after it: re-plans then start
+    from the reference, at once after a touchdown."""
+    from stlc.loco.mpc import StlMpc
+    from stlc.loco.rom import NominalGait, Stance, flow
+    from stlc.sim import planners
+    from stlc.sim.planners import RomPlanner
+
+    mpc = StlMpc(spec="mpc")
+    planner = RomPlanner(mpc, mpc.gait)
+    seen = []
+    solve = mpc.solve
+    mpc.solve = lambda x, *a, **k: seen.append(x.copy()) or solve(x, *a, **k)
+    x0 = NominalGait.of(mpc.gait).state(Stance.LEFT, 0.0)
+    assert planner.after_touchdown == planners.DOUBLE_SUPPORT > 0
+    ref = planner.plan(_estimate(0.0, x0), None)  # lift-off: from the measured foot
+    np.testing.assert_array_equal(seen[-1][6:9], x0[6:9])
+    x1 = flow(x0, np.zeros(3), 0.08, mpc.gait)
+    x1[6:9] = -1.0  # the measured foot is never read within a step
+    ref = planner.plan(_estimate(0.08, x1), ref)
+    own, shaped = ref.planned.at(0.12)[0], ref.swing.at(0.12)[0]
+    assert np.linalg.norm(own[:2] - shaped[:2]) > 0.005  # the shaping moves the foot
+    x2 = flow(x1, np.zeros(3), 0.04, mpc.gait)
+    x2[4] += 0.3  # a push: the plan moves the foothold
+    pushed = planner.plan(_estimate(0.12, x2), ref)
+    np.testing.assert_allclose(seen[-1][6:9], own, atol=1e-12)  # steady: the plan's own path
+    assert np.linalg.norm(pushed.footholds[0, :2] - ref.footholds[0, :2]) > planners.STEADY_MOVE
+    planner.plan(_estimate(0.16, flow(x2, np.zeros(3), 0.04, mpc.gait)), pushed)
+    np.testing.assert_allclose(seen[-1][6:9], pushed.swing.at(0.16)[0], atol=1e-12)
+    assert planner.after_touchdown == 0.0
+    for _ in range(planners.STEADY_AFTER - 1):  # touchdowns: still from the reference
+        planner.continuation(_estimate(0.4, x0))
+        assert planner.after_touchdown == 0.0
+    planner.continuation(_estimate(0.8, x0))
+    assert planner.after_touchdown == planners.DOUBLE_SUPPORT

@@ -117,6 +117,8 @@ class GaitReference:
     foothold after that (expressed in the same frame), and so on. ``swing`` leads the swing foot
     to row 0. ``com_height`` is the CoM height above the stance foot point; ``pelvis_yaw`` the
     pelvis heading (rad, about z from the frame's x axis); the pelvis is otherwise kept level.
+    ``planned`` (a reference made from a ROM plan) is the plan's own swing path, which ``swing``
+    shapes into one the controller can execute (:func:`reference_from_plan`).
     """
 
     t0: float
@@ -127,6 +129,7 @@ class GaitReference:
     com_height: float
     pelvis_yaw: float = 0.0
     durations: tuple[float, ...] = field(default=())
+    planned: SwingTrajectory | None = None
 
     def __post_init__(self) -> None:
         f = np.atleast_2d(np.asarray(self.footholds, dtype=float))
@@ -293,9 +296,8 @@ def reference_from_plan(
     u = plan.u[0]
     vel = np.vstack([u[:1], (u[:-1] + u[1:]) / 2, u[-1:]])
     lift = np.array([0.0, 0.0, ground])
-    swing = SwingTrajectory(t, plan.x[0, :, 6:9] + lift, vel)
-    if shape is not None:
-        swing = _executable(swing, plan, shape, start, z_liftoff)
+    planned = SwingTrajectory(t, plan.x[0, :, 6:9] + lift, vel)
+    swing = planned if shape is None else _executable(planned, plan, shape, start, z_liftoff)
     return GaitReference(
         t0=t0,
         stance=plan.stance[0],
@@ -305,6 +307,7 @@ def reference_from_plan(
         com_height=com_height,
         pelvis_yaw=pelvis_yaw,
         durations=tuple(float(T) for T in plan.T[1:]),
+        planned=planned,
     )
 
 

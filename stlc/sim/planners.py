@@ -36,16 +36,43 @@ from stlc.sim.schedule import ReferencePlanner
 #: left inactive).
 MAX_REFINE = (0.05, 0.05)
 
+#: A plan that moves the foothold in use by more than this (m; the first plan of a step is not
+#: counted) ends the steady walk until the STEADY_AFTER-th touchdown after it (RomPlanner).
+STEADY_MOVE = 0.025
+STEADY_AFTER = 2
+
+#: In a steady walk, the first plan of a step waits this long (s) after the touchdown: the old
+#: stance foot's double support (:class:`RomPlanner`).
+DOUBLE_SUPPORT = 0.03
+
 
 class RomPlanner:
     """A ROM planner in the MuJoCo loop: ``solve(x, stance, elapsed, foot)`` on the estimated
     ROM state, with the stance foot's world position (stepping-stone specs read the world), the
     plan converted by :func:`reference_from_plan` into a path the controller can execute
     (``shape``: the same swing clearance and vertical speeds as the ALIP baseline's). Within a
-    step the swing is planned on from where the reference in use is, not from the measured foot
-    (planned from the foot, the reference chases the foot's tracking error: the robot fell after
-    1.4 s), and continues it smoothly. After a touchdown, until the first plan of the new step
-    arrives, :meth:`continuation` is the last plan's next step.
+    step each new reference continues the one in use smoothly (never from the measured foot:
+    the reference then chases the foot's tracking error, and the robot fell after 1.4 s).
+    After a touchdown, :meth:`continuation` (the last plan's next step) is followed until the
+    first plan of the new step arrives.
+
+    **The steady walk.** Re-planned from where the executable reference has the swing foot
+    (it leaves the plan's constant-speed path to start and arrive at rest: behind the path
+    early in the swing, ahead of it late), each plan moved the touchdown later than the last
+    (on the ROM, `bench/rom_replan.py`: steps of 0.46-0.50 s where plans from their own path
+    keep 0.43-0.45; in MuJoCo at 70 ms first plans of a step ended it at 0.35-0.39 s, the last
+    at 0.45, and the gait settled at 0.25 m/s). And the first plan of a step, made at the
+    touchdown from a state that the old stance foot's ~300 N still moves for ~30 ms, ended its
+    step anywhere in 0.26-0.42 s. So while the walk is steady, the ROM state's swing foot is
+    the plan in use's own path (:attr:`GaitReference.planned`) and the first plan of a step is
+    made :data:`DOUBLE_SUPPORT` after the touchdown (:attr:`after_touchdown`): the plans then
+    keep (the 20 s walk at 70 ms: 0.303 m/s, steps regular to 1 mm; docs/sim-mpc.md). After a
+    push the reference lags the plan's path by far more than the shaping (the foot reached a
+    pushed foothold 27 ms late) and the reaction must not wait, so a plan that moves the
+    foothold by more than :data:`STEADY_MOVE` ends the steady walk until the
+    :data:`STEADY_AFTER`-th touchdown after it: re-plans then start from the reference, at
+    once after a touchdown (as before: the s = 0.5 row's pushes of 80-240 N, 25 recovered
+    both ways).
 
     Between plans, :meth:`refine` moves the plan in use to the state measured now by the
     plan's own first-order sensitivity (:attr:`LocoPlan.sensitivity`, when the planner gives
@@ -66,6 +93,9 @@ class RomPlanner:
         # what each recent reference was made from, by its t0: (plan, swing start, lift-off z,
         # touchdown time of its step)
         self._made: dict[float, tuple[LocoPlan, tuple[np.ndarray, ...], float, float]] = {}
+        # steady: the ROM's swing foot is the plan's own path; calm: touchdowns since a plan
+        # moved the foothold by more than STEADY_MOVE
+        self._steady, self._calm = True, STEADY_AFTER
 
     def reset(self) -> None:
         """Forget the last plan; build the planner's problems now if it can (a solve must cost
@@ -73,20 +103,40 @@ class RomPlanner:
         self.planner.reset()
         getattr(self.planner, "prepare", lambda: None)()
         self._plan, self._step = None, None
+        self._steady, self._calm = True, STEADY_AFTER
 
     def plan(self, est: RomEstimate, current: GaitReference | None = None) -> GaitReference:
+        x = self._rom_state(est)
         if self._step != est.t_touchdown or current is None:  # lift-off: the foot at rest
             self._step, self._z_liftoff = est.t_touchdown, float(est.p_sw[2])
             start = (est.p_sw.copy(), np.zeros(3), np.zeros(3))
+            x[6:9] = est.p_sw
         else:
             start = current.swing.at(est.t)
-        x = self._rom_state(est)
-        x[6:9] = start[0] - [0.0, 0.0, est.ground]
+            steady = self._steady and current.planned is not None
+            x[6:9] = current.planned.at(est.t)[0] if steady else start[0]
+        x[8] -= est.ground
         self._plan = self.planner.solve(x, est.stance, est.t - est.t_touchdown, foot=est.origin)
+        if self._steady and self._of_this_step(current, est):  # not the step's first plan
+            moved = self._plan.footholds[1, :2] - current.footholds[0, :2]
+            if np.linalg.norm(moved) > STEADY_MOVE:
+                self._steady, self._calm = False, 0
         if self._plan.sensitivity is not None:
             self._made = {t0: m for t0, m in self._made.items() if t0 > est.t - 1.0}
             self._made[est.t] = (self._plan, start, self._z_liftoff, est.t_touchdown)
         return self._reference(self._plan, est, start)
+
+    @staticmethod
+    def _of_this_step(current: GaitReference | None, est: RomEstimate) -> bool:
+        """Whether ``current`` is a plan made in this step (not the continuation)."""
+        return current is not None and current.stance is est.stance and current.t0 > est.t_touchdown
+
+    @property
+    def after_touchdown(self) -> float:
+        """Seconds after a touchdown before the first plan of the new step (read by
+        :class:`stlc.sim.schedule.PlanSchedule`): :data:`DOUBLE_SUPPORT` in a steady walk, at
+        once otherwise."""
+        return DOUBLE_SUPPORT if self._steady else 0.0
 
     def refine(self, est: RomEstimate, current: GaitReference) -> GaitReference | None:
         """The reference in use, ``current``, moved to the state measured now (see the class
@@ -118,9 +168,12 @@ class RomPlanner:
 
     def continuation(self, est: RomEstimate) -> GaitReference | None:
         """The last plan moved to the new step (:func:`stlc.loco.warm_start.shift_plan`: its next
-        step, the swing from the measured foot, the CoM from the measured state)."""
+        step, the swing from the measured foot, the CoM from the measured state). Called at
+        every touchdown (it counts them for the steady walk)."""
         from stlc.loco.warm_start import shift_plan
 
+        self._calm += 1  # a touchdown
+        self._steady = self._calm >= STEADY_AFTER
         if self._plan is None:
             return None
         g = self.gait

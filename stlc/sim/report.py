@@ -22,6 +22,7 @@ from dataclasses import asdict
 
 import numpy as np
 
+from stlc.loco.riemannian import RiemannianBox
 from stlc.sim.episode import LOG_COLUMNS, EpisodeResult
 
 
@@ -65,6 +66,43 @@ def summary(result: EpisodeResult) -> dict[str, object]:
         "planning": result.planning.summary(),
         "stones_rho": stones_rho(result),
     }
+
+
+def gait_figures(result: EpisodeResult, settle: float, cpu_time: float) -> dict[str, object]:
+    """The figures of an unpushed walk (issue 13's acceptance 1; ``bench/sim_walk.py``): after
+    ``settle`` seconds the mean forward speed and lateral drift (CoM fits), the whole steps'
+    lengths, widths and durations (mean, std), every keyframe's rho_riem in the nominal box
+    (min, mean), the real-time factor over ``cpu_time`` and the planning statistics."""
+    log, steps = result.log, result.steps
+    t = log["t"]
+    late = t >= settle
+    speed = float(np.polyfit(t[late], log["com_x"][late], 1)[0]) if late.sum() > 2 else math.nan
+    drift = float(np.polyfit(t[late], log["com_y"][late], 1)[0]) if late.sum() > 2 else math.nan
+    # whole steps only: the last one is cut by the end of the episode
+    done = [s for s in steps[:-1] if s.t_start >= settle]
+    feet = np.array([s.foothold for s in done])
+    d = np.diff(feet, axis=0) if len(feet) > 1 else np.zeros((0, 3))
+    durations = np.array([s.t_end - s.t_start for s in done])
+    box = RiemannianBox.of(result.config.gait(mass=1.0))  # the box does not depend on the mass
+    rho = [float(box.rho(s.keyframe, s.stance)) for s in done if s.keyframe is not None]
+    out = {
+        "outcome": result.outcome.kind,
+        "steps": len(done),
+        "speed": speed,
+        "lateral_drift": drift,
+        "length_mean": float(d[:, 0].mean()) if len(d) else math.nan,
+        "length_std": float(d[:, 0].std()) if len(d) else math.nan,
+        "width_mean": float(np.abs(d[:, 1]).mean()) if len(d) else math.nan,
+        "width_std": float(np.abs(d[:, 1]).std()) if len(d) else math.nan,
+        "T_mean": float(durations.mean()) if durations.size else math.nan,
+        "T_std": float(durations.std()) if durations.size else math.nan,
+        "rho_min": min(rho) if rho else math.nan,
+        "rho_mean": float(np.mean(rho)) if rho else math.nan,
+        "keyframes": len(rho),
+        "rtf_cpu": result.sim_time / cpu_time if cpu_time > 0 else math.nan,
+    }
+    out.update(result.planning.summary())
+    return out
 
 
 def stones_rho(result: EpisodeResult) -> float | None:

@@ -8,11 +8,13 @@ latest state as soon as a solve has finished):
   takes on an unloaded core, the honest figure on a shared machine), or a fixed number of
   seconds (reproducible runs; sweeps use it). A plan cannot be used before it exists;
 - the next plan starts as soon as the last one has arrived, but not more often than every
-  ``period`` seconds (200 Hz), and at once after a touchdown;
+  ``period`` seconds (200 Hz), and at once after a touchdown (or the planner's
+  ``after_touchdown`` seconds later, when it has one: the ROM planners in a steady walk wait
+  out the double support, :class:`stlc.sim.planners.RomPlanner`);
 - no plan is started in the last ``freeze`` seconds before the touchdown of the reference in
   use (the foot is landing), and a solve still running at a touchdown is abandoned there (a
   planner with one solver interrupts it: its plan is for a step that has ended) and the new
-  step's first plan starts at once;
+  step's first plan starts by the rule above;
 - the first plan of an episode is made before it starts (in use at t = 0);
 - after a touchdown, until a plan made in the new step arrives, the controller follows the
   planner's ``continuation`` (for a ROM plan: its next step, from where the feet are) or, for
@@ -168,7 +170,8 @@ class PlanSchedule:
             bridge = self.planner.continuation(est)
             self._holding = bridge is None
             self.current = self._hold(est) if bridge is None else bridge
-            self._next_start, self._bridging = t, True
+            self._next_start = t + getattr(self.planner, "after_touchdown", 0.0)
+            self._bridging = True
         refine = getattr(self.planner, "refine", None)
         starting = (self._pending is None and t >= self._next_start - 1e-12
                     and t <= self.current.touchdown_time - self.freeze)  # fmt: skip
