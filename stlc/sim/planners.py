@@ -59,9 +59,11 @@ class RomPlanner:
     **The steady walk.** Re-planned from where the executable reference has the swing foot
     (it leaves the plan's constant-speed path to start and arrive at rest: behind the path
     early in the swing, ahead of it late), each plan moved the touchdown later than the last
-    (on the ROM, `bench/rom_replan.py`: steps of 0.46-0.50 s where plans from their own path
-    keep 0.43-0.45; in MuJoCo at 70 ms first plans of a step ended it at 0.35-0.39 s, the last
-    at 0.45, and the gait settled at 0.25 m/s). And the first plan of a step, made at the
+    (on the ROM, `bench/rom_replan.py`, re-planned every 10 ms: steps of T_max, 0.50 s, the
+    lengths alternating by +/- 1.5 cm, where re-planned from the plan's own path the last plan
+    of a step ends it 30 ms after the first did, 0.46 s, every step alike; in MuJoCo at 70 ms
+    first plans of a step ended it at 0.35-0.39 s, the last at 0.45, and the gait settled at
+    0.25 m/s). And the first plan of a step, made at the
     touchdown from a state that the old stance foot's ~300 N still moves for ~30 ms, ended its
     step anywhere in 0.26-0.42 s. So while the walk is steady, the ROM state's swing foot is
     the plan in use's own path (:attr:`GaitReference.planned`) and the first plan of a step is
@@ -71,8 +73,8 @@ class RomPlanner:
     pushed foothold 27 ms late) and the reaction must not wait, so a plan that moves the
     foothold by more than :data:`STEADY_MOVE` ends the steady walk until the
     :data:`STEADY_AFTER`-th touchdown after it: re-plans then start from the reference, at
-    once after a touchdown (as before: the s = 0.5 row's pushes of 80-240 N, 25 recovered
-    both ways).
+    once after a touchdown, as before (the s = 0.5 row at 70 ms: 25 of 108 recovered against
+    26 before).
 
     Between plans, :meth:`refine` moves the plan in use to the state measured now by the
     plan's own first-order sensitivity (:attr:`LocoPlan.sensitivity`, when the planner gives
