@@ -63,18 +63,19 @@ class RomPlanner:
     lengths alternating by +/- 1.5 cm, where re-planned from the plan's own path the last plan
     of a step ends it 30 ms after the first did, 0.46 s, every step alike; in MuJoCo at 70 ms
     first plans of a step ended it at 0.35-0.39 s, the last at 0.45, and the gait settled at
-    0.25 m/s). And the first plan of a step, made at the
-    touchdown from a state that the old stance foot's ~300 N still moves for ~30 ms, ended its
-    step anywhere in 0.26-0.42 s. So while the walk is steady, the ROM state's swing foot is
-    the plan in use's own path (:attr:`GaitReference.planned`) and the first plan of a step is
-    made :data:`DOUBLE_SUPPORT` after the touchdown (:attr:`after_touchdown`): the plans then
-    keep (the 20 s walk at 70 ms: 0.303 m/s, steps regular to 1 mm; docs/sim-mpc.md). After a
-    push the reference lags the plan's path by far more than the shaping (the foot reached a
-    pushed foothold 27 ms late) and the reaction must not wait, so a plan that moves the
-    foothold by more than :data:`STEADY_MOVE` ends the steady walk until the
-    :data:`STEADY_AFTER`-th touchdown after it: re-plans then start from the reference, at
-    once after a touchdown, as before (the s = 0.5 row at 70 ms: 25 of 108 recovered against
-    26 before).
+    0.25 m/s). And the first plan of a step, made at the touchdown from a state that the old
+    stance foot's ~300 N still moves for ~30 ms, ended its step anywhere in 0.26-0.42 s. So
+    while the walk is steady, the ROM state's swing foot is the plan in use's own path
+    (:attr:`GaitReference.planned`) and the first plan of a step is made
+    :data:`DOUBLE_SUPPORT` after the touchdown (:attr:`after_touchdown`): the plans then keep
+    (the 20 s walk at 70 ms: 0.303 m/s, steps regular to 1 mm; docs/sim-mpc.md). After a push
+    the reference lags the plan's path by far more than the shaping (the foot reached a pushed
+    foothold 27 ms late) and the reaction must not wait, so a plan that moves the foothold by
+    more than :data:`STEADY_MOVE` ends the steady walk until the :data:`STEADY_AFTER`-th
+    touchdown after it: re-plans then start from the reference, at once after a touchdown, as
+    before (the s = 0.5 row at 70 ms: 25 of 108 recovered against 26 before).
+    ``steady=False`` re-plans that way always (the stones walk does: with the steady walk, seed
+    0 put a foothold off its stone).
 
     Between plans, :meth:`refine` moves the plan in use to the state measured now by the
     plan's own first-order sensitivity (:attr:`LocoPlan.sensitivity`, when the planner gives
@@ -84,11 +85,12 @@ class RomPlanner:
     arrives late still answers the state at its arrival, and every tick after it."""
 
     def __init__(self, planner: Planner, gait: GaitParams, heading: float = 0.0,
-                 shape: SwingShape | None = None, refine: bool = True) -> None:  # fmt: skip
+                 shape: SwingShape | None = None, refine: bool = True,
+                 steady: bool = True) -> None:  # fmt: skip
         self.planner, self.gait, self.heading = planner, gait, heading
         self.shape = SwingShape(height=gait.swing_height) if shape is None else shape
         self.name = f"rom-{planner.name}"
-        self.refines = refine
+        self.refines, self.steadies = refine, steady
         self._plan: LocoPlan | None = None
         self._step: float | None = None  # touchdown time of the step being planned
         self._z_liftoff = 0.0
@@ -97,7 +99,7 @@ class RomPlanner:
         self._made: dict[float, tuple[LocoPlan, tuple[np.ndarray, ...], float, float]] = {}
         # steady: the ROM's swing foot is the plan's own path; calm: touchdowns since a plan
         # moved the foothold by more than STEADY_MOVE
-        self._steady, self._calm = True, STEADY_AFTER
+        self._steady, self._calm = steady, STEADY_AFTER
 
     def reset(self) -> None:
         """Forget the last plan; build the planner's problems now if it can (a solve must cost
@@ -105,7 +107,7 @@ class RomPlanner:
         self.planner.reset()
         getattr(self.planner, "prepare", lambda: None)()
         self._plan, self._step = None, None
-        self._steady, self._calm = True, STEADY_AFTER
+        self._steady, self._calm = self.steadies, STEADY_AFTER
 
     def plan(self, est: RomEstimate, current: GaitReference | None = None) -> GaitReference:
         x = self._rom_state(est)
@@ -175,7 +177,7 @@ class RomPlanner:
         from stlc.loco.warm_start import shift_plan
 
         self._calm += 1  # a touchdown
-        self._steady = self._calm >= STEADY_AFTER
+        self._steady = self.steadies and self._calm >= STEADY_AFTER
         if self._plan is None:
             return None
         g = self.gait
@@ -229,7 +231,7 @@ def _stl_mpc(backend: str) -> Callable[[GaitParams, tuple[float, float]], RomPla
         flat = {"k": SIM_SHARPNESS, "sensitivity": True, "sticky": True} if stones is None else {}
         mpc = StlMpc(backend=backend, gait=walking, collision=CollisionModel.load(),
                      stones=stones, **flat)  # fmt: skip
-        return RomPlanner(mpc, gait, refine=stones is None)
+        return RomPlanner(mpc, gait, refine=stones is None, steady=stones is None)
 
     return make
 
