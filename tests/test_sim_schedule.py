@@ -128,6 +128,20 @@ def test_after_a_touchdown_the_continuation_bridges_until_a_plan_of_the_new_step
     assert s.stats.held == pytest.approx(0.03, abs=TICK)
 
 
+def test_a_planner_may_wait_after_a_touchdown_before_the_first_plan_of_the_step():
+    """``after_touchdown`` (the ROM planners in a steady walk: the double support): the new
+    step's first plan starts that much later, the continuation bridges until it arrives."""
+    planner = Scripted()
+    planner.after_touchdown = 0.03
+    s = PlanSchedule(planner, GAIT, latency=0.02, period=0.005)
+    _run(s, 0.0, 0.33)
+    refs = _run(s, 0.33, 0.45, stance=Stance.RIGHT, t_touchdown=0.33, p_sw=(-0.2, 0.3, 0.0))
+    assert min(t for t in planner.calls if t >= 0.33) == pytest.approx(0.36)
+    first_use = next(t for t, r in refs if r.t0 > 0.33)
+    assert first_use == pytest.approx(0.38)  # made 30 ms after the touchdown, 20 ms latency
+    assert s.stats.held == pytest.approx(0.05, abs=TICK)
+
+
 class Refining(Scripted):
     """Scripted plans, refined between plans by moving the foothold to x = 1 + t (a planner's
     first-order update); no refinement after ``stop``."""
