@@ -152,6 +152,25 @@ def test_a_truncated_last_row_is_cut_off_and_its_episode_runs_again(tmp_path):
     assert s.done == 4 and tuple(_lines(path)[0].split(",")) == COLUMNS
 
 
+def test_a_table_replaced_under_the_sweep_is_written_again_from_its_rows(tmp_path, capsys):
+    """A ``git checkout`` or ``git stash`` of a committed table replaces the file while a sweep
+    appends to it: the next row rewrites the file from every row of the sweep (before, the rows
+    went on to the replaced file, which no name points to, and were lost)."""
+    path = tmp_path / "t.csv"
+    run_sweep(rom.specs("alip", SMALL)[:2], path, progress=False)
+    rows = read_table(path)
+    with Table(path) as table:
+        old = path.read_text()
+        path.unlink()
+        path.write_text(old.splitlines()[0] + "\n")  # an older version: the header only
+        table.append(rows[0] | {"force": "999.0"})
+        assert "written again from its 2 rows" in capsys.readouterr().err
+        table.append(rows[0] | {"force": "998.0"})
+    lines = _lines(path)
+    assert len(lines) == 5 and lines[1:3] == old.splitlines()[1:3]
+    assert [r["force"] for r in read_table(path)][2:] == ["999.0", "998.0"]
+
+
 def test_a_table_that_is_not_a_sweep_table_is_a_one_line_error(tmp_path):
     bad = tmp_path / "bad.csv"
     bad.write_bytes(b"loop,controller\n\xff\xfe\x00rom,alip\n")

@@ -211,10 +211,26 @@ class Table:
 
     def _write(self, values: Iterable[str]) -> None:
         buf = io.StringIO()
-        csv.writer(buf, lineterminator="\n").writerow(values)
+        writer = csv.writer(buf, lineterminator="\n")
+        if self._replaced():  # rows written since went to a file no name points to
+            print(f"{self.path} was replaced or deleted under the sweep: written again from "
+                  f"its {len(self.rows)} rows", file=sys.stderr)  # fmt: skip
+            self._file.close()
+            self._file = open(self.path, "w", newline="", encoding="utf-8")  # noqa: SIM115
+            writer.writerow(COLUMNS)
+            writer.writerows([r[c] for c in COLUMNS] for r in self.rows)
+        writer.writerow(values)
         self._file.write(buf.getvalue())  # one write of the whole line
         self._file.flush()
         os.fsync(self._file.fileno())
+
+    def _replaced(self) -> bool:
+        """Whether the path no longer names the file this table writes (a ``git checkout`` or
+        ``git stash`` of a committed table replaces the file: appends to the old one are lost)."""
+        try:
+            return os.stat(self.path).st_ino != os.fstat(self._file.fileno()).st_ino
+        except FileNotFoundError:
+            return True
 
     def append(self, row: Mapping[str, str]) -> None:
         """Write one row (every column of :data:`COLUMNS`) and make it durable."""
