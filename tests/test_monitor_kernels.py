@@ -17,7 +17,7 @@ from unittest import mock
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from reference import trace
 from strategies import SIGNALS, formulas, numbers, piecewise_exprs, signal_arrays
@@ -65,12 +65,20 @@ def reference_pred(node: Pred, env: dict[str, np.ndarray]) -> np.ndarray:
 
 
 def bits(v: np.ndarray) -> np.ndarray:
-    return np.ascontiguousarray(v, dtype=float).view(np.int64)
+    """The bit patterns, every NaN as one (IEEE leaves a NaN result's sign and payload to the
+    operation: cos(inf) ** 1 came out as -nan one way and nan the other)."""
+    v = np.ascontiguousarray(v, dtype=float)
+    return np.where(np.isnan(v), np.nan, v).view(np.int64)
+
+
+_X = Signal("x")
+_NAN_SIGN = Apply("^", (Apply("cos", (Apply("^", (_X, Num(-0.5))),)), Apply("^", (_X, Num(0.0)))))
 
 
 @SETTINGS
 @given(any_exprs(), st.sampled_from([">=", ">", "<=", "<", "==", "!="]),
        st.one_of(any_exprs(), numbers().map(Num)), special_signals())  # fmt: skip
+@example(_NAN_SIGN, ">=", Num(0.25), {"x": np.array([0.0]), "y": np.array([0.0])})  # -nan, nan
 def test_compiled_predicate_equals_eval_expr_bit_for_bit(lhs, op, rhs, sig):
     node = Pred(lhs, op, rhs)
     program, is_array = compile_pred(node)
