@@ -33,6 +33,11 @@ def main() -> None:
     ap.add_argument("--period", type=float, default=0.01, help="re-plan period (s)")
     ap.add_argument("--steps", type=int, default=6)
     args = ap.parse_args()
+    if not args.period > 0:
+        ap.error(f"--period must be a time > 0 s, got {args.period}")
+    if args.steps < 3:
+        ap.error(f"--steps must be >= 3 (the figures are over the steps after the first 2), "
+                 f"got {args.steps}")
     g = GaitParams(mass=Scene().robot.mass, v_nom=0.3)
     mpc = StlMpc(gait=g, collision=CollisionModel.load(), k=SIM_SHARPNESS, sticky=True)
     shape = SwingShape(height=g.swing_height)
