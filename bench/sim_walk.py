@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import time
 
 from stlc.commands.options import parsed_by
 from stlc.sim.episode import EpisodeConfig, run_episode
@@ -36,9 +35,8 @@ def main() -> None:
     for name in args.controller or ["alip", "rom-smooth-mpc"]:
         cfg = EpisodeConfig(controller=name, duration=args.duration, speed=args.speed,
                             latency=args.latency)  # fmt: skip
-        tic = time.process_time()
         result = run_episode(cfg, progress=True)
-        rows[name] = gait_figures(result, args.settle, time.process_time() - tic)
+        rows[name] = gait_figures(result, args.settle)
         r = rows[name]
         print(f"{name}: {r['outcome']}, {r['steps']} steps after {args.settle:g} s; speed "
               f"{r['speed']:.3f} m/s (lateral {r['lateral_drift']:+.3f}); length "
@@ -48,7 +46,8 @@ def main() -> None:
               f"solve median {r['cpu_median'] * 1e3:.1f} ms, p90 {r['cpu_p90'] * 1e3:.1f}, max "
               f"{r['cpu_max'] * 1e3:.1f}; latency {r['solve_median'] * 1e3:.1f} ms; plan age "
               f"max {r['age_max'] * 1e3:.1f} ms; {r['fallbacks']:.0f} fallbacks; RTF (CPU) "
-              f"{r['rtf_cpu']:.2f}")  # fmt: skip
+              f"{r['rtf_cpu']:.2f}, the loop alone {r['rtf_cpu_loop']:.2f} (builds "
+              f"{r['build_cpu']:.1f} s)")  # fmt: skip
     if args.out:
         os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
         with open(args.out, "w") as f:

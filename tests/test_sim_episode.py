@@ -3,6 +3,7 @@
 The 5 s walking episodes are the CI versions of acceptance point 1; the 20 s ones are slow."""
 
 import math
+import time
 
 import mujoco
 import numpy as np
@@ -54,9 +55,15 @@ def test_walks_forward_at_0_3_m_per_s_for_5_s():
 
 
 def test_walks_in_place_for_5_s():
+    cpu = time.process_time()
     r = run_episode(EpisodeConfig(duration=5.0, speed=0.0, latency=ALIP_LATENCY))
+    cpu = time.process_time() - cpu
     _check_walk(r, 0.0)
     assert abs(r.distance) < 0.1
+    # the loop's CPU time and the builds' split the episode's, measured around it
+    assert r.cpu_time > 0 and r.build_cpu > 0 and r.cpu_time + r.build_cpu <= cpu
+    assert r.cpu_time + r.build_cpu == pytest.approx(cpu, rel=0.05)
+    assert r.rtf_cpu == pytest.approx(5.0 / r.cpu_time) and r.t_start == 0.0
 
 
 def test_a_rom_planner_walks_through_the_adapter():

@@ -18,7 +18,7 @@ def test_the_smooth_stl_mpc_walks_5_s_in_mujoco():
     r = run_episode(EpisodeConfig(controller="rom-smooth-mpc", duration=5.0, speed=0.3,
                                   latency=0.07))  # fmt: skip
     assert r.outcome.kind == "ok", r.outcome.reason  # no fall, no self-collision, no limit
-    f = gait_figures(r, settle=2.0, cpu_time=1.0)
+    f = gait_figures(r, settle=2.0)
     assert abs(f["speed"] - 0.3) <= 0.03
     assert f["steps"] >= 5 and f["length_std"] <= 0.01 and f["width_std"] <= 0.01
     assert f["keyframes"] >= 5 and f["rho_min"] >= 0.5

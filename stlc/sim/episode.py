@@ -201,6 +201,12 @@ class EpisodeResult:
     push_time: float | None = None
     sim_time: float = 0.0
     wall_time: float = 0.0
+    cpu_time: float = 0.0
+    """Process CPU time of the control loop (ticks only: the builds below excluded)."""
+    build_cpu: float = 0.0
+    """Process CPU time of building the episode (scene, planner and its problems)."""
+    t_start: float = 0.0
+    """Simulated time the loop started from (a snapshot's, else 0)."""
     planning: PlanningStats = field(default_factory=PlanningStats)
     """Solve times and plan ages (:mod:`stlc.sim.schedule`)."""
     from_snapshot: bool = False
@@ -209,6 +215,13 @@ class EpisodeResult:
     def rtf(self) -> float:
         """Real-time factor: simulated seconds per wall-clock second."""
         return self.sim_time / self.wall_time if self.wall_time > 0 else math.nan
+
+    @property
+    def rtf_cpu(self) -> float:
+        """The control loop's real-time factor on CPU time: simulated seconds per CPU second
+        of the loop (one core; the one-off builds excluded, see :attr:`build_cpu`)."""
+        ran = self.sim_time - self.t_start
+        return ran / self.cpu_time if self.cpu_time > 0 else math.nan
 
     @property
     def distance(self) -> float:
@@ -490,13 +503,14 @@ def run_episode(
     settings) starts the episode where the snapshot was taken instead of walking there; the
     result is the same, the walk's log included, and ``wall_time`` counts only this run.
     """
-    tic = time.perf_counter()
+    tic, cpu = time.perf_counter(), time.process_time()
     try:
         loop = _Loop(config, planner, scene, hook)
     except IKError as err:
         return EpisodeResult(config, Outcome("ik", f"ik: initial pose: {err}", 0.0))
     if snapshot is not None:
         loop.restore(snapshot)
+    t_start, built = float(loop.scene.data.time), time.process_time()
     bar = None
     if progress:
         from tqdm import tqdm
@@ -510,7 +524,8 @@ def run_episode(
         if bar is not None:
             bar.close()
     result = loop.result(outcome, time.perf_counter() - tic)
-    result.from_snapshot = snapshot is not None
+    result.cpu_time, result.build_cpu = time.process_time() - built, built - cpu
+    result.t_start, result.from_snapshot = t_start, snapshot is not None
     return result
 
 

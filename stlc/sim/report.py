@@ -68,11 +68,12 @@ def summary(result: EpisodeResult) -> dict[str, object]:
     }
 
 
-def gait_figures(result: EpisodeResult, settle: float, cpu_time: float) -> dict[str, object]:
+def gait_figures(result: EpisodeResult, settle: float) -> dict[str, object]:
     """The figures of an unpushed walk (issue 13's acceptance 1; ``bench/sim_walk.py``): after
     ``settle`` seconds the mean forward speed and lateral drift (CoM fits), the whole steps'
     lengths, widths and durations (mean, std), every keyframe's rho_riem in the nominal box
-    (min, mean), the real-time factor over ``cpu_time`` and the planning statistics."""
+    (min, mean), the real-time factors on CPU time (the loop's, ``rtf_cpu_loop``; with the
+    one-off builds, ``rtf_cpu``) and the planning statistics."""
     log, steps = result.log, result.steps
     t = log["t"]
     late = t >= settle
@@ -99,7 +100,10 @@ def gait_figures(result: EpisodeResult, settle: float, cpu_time: float) -> dict[
         "rho_min": min(rho) if rho else math.nan,
         "rho_mean": float(np.mean(rho)) if rho else math.nan,
         "keyframes": len(rho),
-        "rtf_cpu": result.sim_time / cpu_time if cpu_time > 0 else math.nan,
+        "rtf_cpu": result.sim_time / cpu if (cpu := result.cpu_time + result.build_cpu) > 0
+        else math.nan,
+        "rtf_cpu_loop": result.rtf_cpu,
+        "build_cpu": result.build_cpu,
     }
     out.update(result.planning.summary())
     return out
