@@ -74,15 +74,17 @@ def _estimate(t, x, t_touchdown=0.0):
     )  # fmt: skip
 
 
-def test_a_refined_plan_is_the_re_solved_plan_to_first_order():
+def test_a_refined_plan_is_the_re_solved_plan_to_first_order(monkeypatch):
     """RomPlanner.refine on the ROM: from the state the plan predicts (the LIPM flow of the
     state it was made from) the reference is unchanged; from a state 1 mm/s off it moves the
     foothold the way a re-solve from the equivalent initial state does (that state flowed back
-    to the plan's time: an independent solve), to 2 % of the move; nothing is refined in
-    another step or with refine=False. (From 5 mm/s off the re-solve is on another branch of
-    the optimum: 9.6 mm against the first order's 2.3; docs/sim-mpc.md.)"""
+    to the plan's time: an independent solve), to 2 % of the move; a move below REFINE_SKIP
+    keeps the reference in use (None); nothing is refined in another step or with
+    refine=False. (From 5 mm/s off the re-solve is on another branch of the optimum: 9.6 mm
+    against the first order's 2.3; docs/sim-mpc.md.)"""
     from stlc.loco.mpc import StlMpc
     from stlc.loco.rom import NominalGait, Stance, flow
+    from stlc.sim import planners
     from stlc.sim.planners import RomPlanner
 
     mpc = StlMpc(spec="mpc", sensitivity=True, options={"tol": 1e-9, "acceptable_tol": 1e-9})
@@ -91,17 +93,21 @@ def test_a_refined_plan_is_the_re_solved_plan_to_first_order():
     ref = planner.plan(_estimate(0.1, x0), None)
     plan = planner._plan
     same = flow(x0, np.zeros(3), 0.05, mpc.gait)
-    np.testing.assert_allclose(planner.refine(_estimate(0.15, same), ref).footholds,
-                               ref.footholds, atol=1e-9)  # fmt: skip
     off = same.copy()
     off[4] += 0.001
+    assert planner.refine(_estimate(0.15, same), ref) is None  # no move: skipped
+    assert planner.refine(_estimate(0.15, off), ref) is None  # below REFINE_SKIP
+    skip = planners.REFINE_SKIP
+    monkeypatch.setattr(planners, "REFINE_SKIP", (0.0, 0.0))
+    np.testing.assert_allclose(planner.refine(_estimate(0.15, same), ref).footholds,
+                               ref.footholds, atol=1e-9)  # fmt: skip
     moved = planner.refine(_estimate(0.15, off), ref).footholds[0]
     back = flow(off, np.zeros(3), -0.05, mpc.gait)
     back[6:9] = x0[6:9]
     mpc._prev = plan  # warm-started from the plan, as the MPC's next solve is
     again = mpc.solve(back, Stance.LEFT, 0.1).footholds[1]
     shift = np.linalg.norm(again[:2] - plan.footholds[1][:2])
-    assert shift > 2e-4  # the re-solve moves the foothold ...
+    assert 2e-4 < shift < skip[0]  # the re-solve moves the foothold (less than skip) ...
     assert np.linalg.norm(moved[:2] - again[:2]) < 0.02 * shift  # ... and so does the refinement
     assert planner.refine(_estimate(0.15, off, t_touchdown=0.12), ref) is None
     planner.refines = False

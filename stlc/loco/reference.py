@@ -19,7 +19,9 @@ STL-MPC's output type) into a reference.
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -68,23 +70,29 @@ class SwingTrajectory:
             return ps[0].copy(), np.zeros(3), np.zeros(3)
         if t >= ts[-1]:
             return ps[-1] + (t - ts[-1]) * vs[-1], vs[-1].copy(), np.zeros(3)
-        i = int(np.searchsorted(ts, t, side="right")) - 1
-        h = ts[i + 1] - ts[i]
-        u = (t - ts[i]) / h
-        u2, u3 = u * u, u * u * u
-        h00, h10, h01, h11 = 2 * u3 - 3 * u2 + 1, u3 - 2 * u2 + u, -2 * u3 + 3 * u2, u3 - u2
-        d00, d10, d01, d11 = 6 * u2 - 6 * u, 3 * u2 - 4 * u + 1, -6 * u2 + 6 * u, 3 * u2 - 2 * u
-        a00, a10, a01, a11 = 12 * u - 6, 6 * u - 4, 6 - 12 * u, 6 * u - 2
-        p0, p1, m0, m1 = ps[i], ps[i + 1], vs[i] * h, vs[i + 1] * h
-        pos = h00 * p0 + h10 * m0 + h01 * p1 + h11 * m1
-        vel = (d00 * p0 + d10 * m0 + d01 * p1 + d11 * m1) / h
-        acc = (a00 * p0 + a10 * m0 + a01 * p1 + a11 * m1) / (h * h)
+        knots, coefficients = self._cubics
+        i = bisect.bisect_right(knots, t) - 1
+        h = knots[i + 1] - knots[i]
+        u = (t - knots[i]) / h
+        basis = np.array([[1.0, u, u * u, u * u * u], [0.0, 1.0 / h, 2.0 * u / h, 3.0 * u * u / h],
+                          [0.0, 0.0, 2.0 / (h * h), 6.0 * u / (h * h)]])  # fmt: skip
+        pos, vel, acc = basis @ coefficients[i]
         return pos, vel, acc
+
+    @functools.cached_property
+    def _cubics(self) -> tuple[list[float], np.ndarray]:
+        """The knot times as floats and each interval's cubic in u = (t - t_i) / h_i: (K - 1,
+        4, 3) coefficients of 1, u, u^2, u^3 (the Hermite basis multiplied out once; the
+        controller evaluates a swing path at every tick)."""
+        ts, ps, vs = self.times, self.positions, self.velocities
+        h = np.diff(ts)[:, None]
+        p0, p1, m0, m1 = ps[:-1], ps[1:], vs[:-1] * h, vs[1:] * h
+        c = np.stack([p0, m0, 3 * (p1 - p0) - 2 * m0 - m1, 2 * (p0 - p1) + m0 + m1], axis=1)
+        return ts.tolist(), c
 
     def sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(positions, velocities, accelerations), each (n, 3), at the times ``t`` (n,): :meth:`at`
-        for many times at once (a loop of :meth:`at` costs ~30 us a time; one call of this at 16
-        times ~140 us, so :meth:`at` stays the scalar form the controller calls every tick)."""
+        for many times at once (:meth:`at` is the scalar form the controller calls every tick)."""
         ts, ps, vs = self.times, self.positions, self.velocities
         t = np.asarray(t, dtype=float)
         i = np.clip(np.searchsorted(ts, t, side="right") - 1, 0, max(ts.size - 2, 0))

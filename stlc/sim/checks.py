@@ -12,11 +12,11 @@ from stlc.sim.cassie import PAIRS
 from stlc.sim.scene import Scene
 
 #: MuJoCo's warnings of a state gone non-finite.
-_BAD_STATE = (
-    mujoco.mjtWarning.mjWARN_BADQACC,
-    mujoco.mjtWarning.mjWARN_BADQPOS,
-    mujoco.mjtWarning.mjWARN_BADQVEL,
-)
+_BAD_STATE = [
+    int(mujoco.mjtWarning.mjWARN_BADQACC),
+    int(mujoco.mjtWarning.mjWARN_BADQPOS),
+    int(mujoco.mjtWarning.mjWARN_BADQVEL),
+]
 
 
 class Checks:
@@ -32,10 +32,14 @@ class Checks:
             for j in range(m.njnt)
             if m.jnt_limited[j] and m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE
         ]
+        # the same as arrays, the ranges widened by the tolerance (one test per check)
+        self._adr = np.array([j[1] for j in self.limited], dtype=int)
+        self._lo = np.array([j[2] for j in self.limited]) - joint_tolerance
+        self._hi = np.array([j[3] for j in self.limited]) + joint_tolerance
         self.warnings = self._warning_count()
 
     def _warning_count(self) -> int:
-        return sum(self.scene.data.warning[w].number for w in _BAD_STATE)
+        return int(self.scene.data.warning.number[_BAD_STATE].sum())
 
     def diverged(self, full: bool = True) -> bool:
         """MuJoCo's bad-state warnings (set, with a reset of the data, the moment the state goes
@@ -62,6 +66,9 @@ class Checks:
 
     def joint_limit(self) -> str | None:
         q, tol = self.scene.data.qpos, self.joint_tolerance
+        qa = q[self._adr]
+        if not ((qa < self._lo) | (qa > self._hi)).any():
+            return None
         for name, adr, lo, hi in self.limited:
             if q[adr] < lo - tol or q[adr] > hi + tol:
                 return (

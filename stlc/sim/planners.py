@@ -36,6 +36,11 @@ from stlc.sim.schedule import ReferencePlanner
 #: left inactive).
 MAX_REFINE = (0.05, 0.05)
 
+#: A refinement that would move the reference in use by less than this, in the next foothold
+#: (m) and the touchdown time (s), is skipped (the reference in use kept): in a steady walk
+#: most are, and each costs a new reference and its rebasing.
+REFINE_SKIP = (0.001, 0.001)
+
 #: A plan that moves the foothold in use by more than this (m; the first plan of a step is not
 #: counted) ends the steady walk until the STEADY_AFTER-th touchdown after it (RomPlanner).
 STEADY_MOVE = 0.025
@@ -82,7 +87,9 @@ class RomPlanner:
     one; ``refine=False`` turns this off): the measured CoM state is carried back by the LIPM
     flow to the time the plan was made from, and the plan is moved by its derivative times
     the difference (the sensitivity-based update of advanced-step MPC), so that a plan that
-    arrives late still answers the state at its arrival, and every tick after it."""
+    arrives late still answers the state at its arrival, and every tick after it. A move below
+    :data:`REFINE_SKIP` keeps the reference in use (a quarter of the loop's CPU went to
+    refinements, most of them sub-millimetre in a steady walk)."""
 
     def __init__(self, planner: Planner, gait: GaitParams, heading: float = 0.0,
                  shape: SwingShape | None = None, refine: bool = True,
@@ -144,8 +151,8 @@ class RomPlanner:
 
     def refine(self, est: RomEstimate, current: GaitReference) -> GaitReference | None:
         """The reference in use, ``current``, moved to the state measured now (see the class
-        docstring); None when it is not one of this planner's plans with a sensitivity, or
-        the step has changed since."""
+        docstring); None when it is not one of this planner's plans with a sensitivity, the
+        step has changed since, or the move is below :data:`REFINE_SKIP`."""
         made = self._made.get(current.t0) if self.refines else None
         if made is None or made[3] != est.t_touchdown or made[0].stance[0] is not est.stance:
             return None
@@ -162,6 +169,9 @@ class RomPlanner:
         scale = min(1.0, MAX_REFINE[0] / max(foot, 1e-9),
                     MAX_REFINE[1] / max(abs(step.T[0] - plan.T[0]), 1e-9))  # fmt: skip
         moved = step if scale == 1.0 else plan.moved(scale * delta, lower, upper)
+        if (np.linalg.norm(moved.footholds[1, :2] - current.footholds[0, :2]) < REFINE_SKIP[0]
+                and abs(moved.T[0] - current.t_remaining) < REFINE_SKIP[1]):  # fmt: skip
+            return None
         return reference_from_plan(moved, current.t0, g.h, self.heading, self.shape, start=start,
                                    z_liftoff=z_liftoff, ground=est.ground)  # fmt: skip
 

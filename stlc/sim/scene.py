@@ -137,8 +137,8 @@ def read_contacts(scene: Scene) -> Contacts:
     force = dict.fromkeys(SIDES, 0.0)
     fall = None
     c6 = np.zeros(6)
-    for i in range(d.ncon):
-        g1, g2 = d.contact.geom1[i], d.contact.geom2[i]
+    geoms = d.contact.geom[: d.ncon].tolist()  # one read of the list, not one per contact
+    for i, (g1, g2) in enumerate(geoms):
         other = g2 if g1 == scene.floor else g1 if g2 == scene.floor else -1
         if other < 0:
             continue

@@ -188,7 +188,7 @@ class PlanSchedule:
             ref = refine(est, self.current)
             if ref is not None:
                 self.current = ref.rebased(t, self.current.swing.at(t))
-                self.stats.refine_times.append(time.process_time() - cpu)
+            self.stats.refine_times.append(time.process_time() - cpu)
             self._next_refine = t + self.period
         self.stats.ages.append(t - self.current.t0)
         return self.current

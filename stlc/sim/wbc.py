@@ -62,6 +62,7 @@ from stlc.sim.scene import Scene, side_of
 
 _ROLL, _YAW, _PITCH, _KNEE, _TOE = range(5)
 _RPK = np.array([_ROLL, _PITCH, _KNEE])  # the joints that place the swing foot
+_HIP = np.array([_ROLL, _YAW, _PITCH])  # the joints that turn the pelvis
 _DAMP = 1e-6 * np.eye(3)
 
 
@@ -148,7 +149,7 @@ class WholeBodyController:
                 "act": np.array(leg.actuator),
                 "q": np.array([leg.qpos[p] for p in ACTUATED]),
                 "dq": np.array([leg.dof[p] for p in ACTUATED]),
-                "jnt": np.array([m.dof_jntid[leg.dof[p]] for p in ACTUATED]),
+                "hip": np.array([m.dof_jntid[leg.dof[p]] for p in ACTUATED])[_HIP],
                 "tarsus": leg.dof["tarsus"],
                 "shin": leg.qpos["shin"],
                 "heel": leg.qpos["heel-spring"],
@@ -199,12 +200,13 @@ class WholeBodyController:
         q = self.scene.data.qpos
         return (q[self._leg[side]["shin"]], q[self._leg[side]["heel"]])
 
-    def foot_jacobian(self, side: str) -> np.ndarray:
-        """3 x 5 Jacobian of the foot point over (roll, yaw, pitch, knee, toe), pelvis fixed."""
+    def foot_jacobian(self, side: str, point: np.ndarray | None = None) -> np.ndarray:
+        """3 x 5 Jacobian of the foot point over (roll, yaw, pitch, knee, toe), pelvis fixed
+        (``point``: the foot point's world position, when the caller has it)."""
         sc, lg = self.scene, self._leg[side]
-        p = sc.robot.foot_point(sc.data, side)
+        p = sc.robot.foot_point(sc.data, side) if point is None else point
         mujoco.mj_jac(sc.model, sc.data, self._jac, None, p, lg["foot"])
-        J = self._jac[:, lg["dq"]].copy()
+        J = self._jac[:, lg["dq"]]
         J[:, _KNEE] -= self._jac[:, lg["tarsus"]]
         return J
 
@@ -243,24 +245,20 @@ class WholeBodyController:
             E = self._knee_map[sw]
             self._m_leg = E.T @ self._mass @ E
         self._tick += 1
-        Jw = self.foot_jacobian(sw)
         p_foot = est.origin + est.p_sw
+        J3 = self.foot_jacobian(sw, p_foot)[:, _RPK]
         v_pelvis = d.qvel[sc.robot.free_dof : sc.robot.free_dof + 3]
         v_rel = v_ref - v_pelvis - cross(est.pelvis_omega, p_foot - est.pelvis_pos)
-        J3 = Jw[:, _RPK]
-        qd_ref = np.zeros(5)
         # damped J^+ of the velocity and the acceleration (J is square, damping only near
         # singular configurations)
-        vel_acc = J3.T @ np.linalg.solve(J3 @ J3.T + _DAMP, np.column_stack([v_rel, a_ref]))
+        vel_acc = J3.T @ np.linalg.solve(J3 @ J3.T + _DAMP, np.array([v_rel, a_ref]).T)
+        qd_ref = np.zeros(5)
         qd_ref[_RPK] = vel_acc[:, 0]
-        ff = self._m_leg @ vel_acc[:, 1]
-        bias = d.qfrc_bias[W["dq"]].copy()
-        bias[_RPK] += ff
+        bias = d.qfrc_bias[W["dq"]]
+        bias[_RPK] += self._m_leg @ vel_acc[:, 1]
         bias[_KNEE] -= d.qfrc_bias[W["tarsus"]]
-        q_sw = np.minimum(
-            np.maximum(self._q_ref + qd_ref * (est.t - self._t_ik), W["range"][:, 0]),
-            W["range"][:, 1],
-        )
+        lo, hi = W["range"].T
+        q_sw = np.minimum(np.maximum(self._q_ref + qd_ref * (est.t - self._t_ik), lo), hi)
         u_sw = (
             self._kp_sw * (q_sw - d.qpos[W["q"]]) + self._kd_sw * (qd_ref - d.qvel[W["dq"]]) + bias
         )
@@ -269,19 +267,19 @@ class WholeBodyController:
         # --- stance leg: LIPM force + pelvis orientation ------------------------------------
         r, v = est.p_com, est.v_com
         fz = self._weight + g.height_kp * (ref.com_height - r[2]) - g.height_kd * v[2]
-        force = fz * np.array([r[0] / r[2], r[1] / r[2], 1.0])
-        u_st = -self.foot_jacobian(st).T @ force
+        force = np.array([fz * r[0] / r[2], fz * r[1] / r[2], fz])
+        u_st = -(force @ self.foot_jacobian(st, est.origin))
         e = rotation_error(est.pelvis_rot, yaw_rotation(ref.pelvis_yaw))
         tau_p = -self._kp_torso * e - self._kd_torso * est.pelvis_omega
-        for k in (_ROLL, _YAW, _PITCH):
-            a_st, a_sw = d.xaxis[S["jnt"][k]], d.xaxis[W["jnt"][k]]
-            u_st[k] += -a_st @ tau_p - u_sw[k] * (a_sw @ a_st)
+        # the hips' roll, yaw and pitch axes (world) of the stance and the swing leg
+        a_st, a_sw = d.xaxis[S["hip"]], d.xaxis[W["hip"]]
+        u_st[_HIP] -= a_st @ tau_p + u_sw[_HIP] * (a_sw * a_st).sum(axis=1)
         u_st[_TOE] -= g.stance_toe_kd * d.qvel[S["dq"][_TOE]]
         u[S["act"]] = u_st
         # virtual joint limits (both legs): a stiff spring and a one-sided damper in the margin
         q, qd, lo, hi = d.qpos[self._all["q"]], d.qvel[self._all["dq"]], self._all_lo, self._all_hi
         inside = np.minimum(np.maximum(q, lo), hi)
-        damp = np.where(q < lo, np.minimum(qd, 0.0), np.where(q > hi, np.maximum(qd, 0.0), 0.0))
+        damp = np.minimum(qd, 0.0) * (q < lo) + np.maximum(qd, 0.0) * (q > hi)
         u[self._all["act"]] += g.limit_kp * (inside - q) - g.limit_kd * damp
 
         # --- touchdown blending, limits -------------------------------------------------------
