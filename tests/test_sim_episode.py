@@ -63,7 +63,7 @@ def test_walks_in_place_for_5_s():
     # the loop's CPU time and the builds' split the episode's, measured around it
     assert r.cpu_time > 0 and r.build_cpu > 0 and r.cpu_time + r.build_cpu <= cpu
     assert r.cpu_time + r.build_cpu == pytest.approx(cpu, rel=0.05)
-    assert r.rtf_cpu == pytest.approx(5.0 / r.cpu_time) and r.t_start == 0.0
+    assert r.rtf_cpu_loop == pytest.approx(5.0 / r.cpu_time) and r.t_start == 0.0
 
 
 def test_a_rom_planner_walks_through_the_adapter():

@@ -217,7 +217,7 @@ class EpisodeResult:
         return self.sim_time / self.wall_time if self.wall_time > 0 else math.nan
 
     @property
-    def rtf_cpu(self) -> float:
+    def rtf_cpu_loop(self) -> float:
         """The control loop's real-time factor on CPU time: simulated seconds per CPU second
         of the loop (one core; the one-off builds excluded, see :attr:`build_cpu`)."""
         ran = self.sim_time - self.t_start

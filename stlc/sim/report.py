@@ -102,7 +102,7 @@ def gait_figures(result: EpisodeResult, settle: float) -> dict[str, object]:
         "keyframes": len(rho),
         "rtf_cpu": result.sim_time / cpu if (cpu := result.cpu_time + result.build_cpu) > 0
         else math.nan,
-        "rtf_cpu_loop": result.rtf_cpu,
+        "rtf_cpu_loop": result.rtf_cpu_loop,
         "build_cpu": result.build_cpu,
     }
     out.update(result.planning.summary())
