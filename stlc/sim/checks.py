@@ -65,14 +65,12 @@ class Checks:
         return f"self-collision: {PAIRS[i]} (distance {dist[i] * 1e3:.1f} mm)"
 
     def joint_limit(self) -> str | None:
-        q, tol = self.scene.data.qpos, self.joint_tolerance
-        qa = q[self._adr]
-        if not ((qa < self._lo) | (qa > self._hi)).any():
+        q = self.scene.data.qpos[self._adr]
+        out = np.flatnonzero((q < self._lo) | (q > self._hi))
+        if not out.size:
             return None
-        for name, adr, lo, hi in self.limited:
-            if q[adr] < lo - tol or q[adr] > hi + tol:
-                return (
-                    f"joint-limit: {name} at {math.degrees(q[adr]):.1f} deg, range "
-                    f"[{math.degrees(lo):.1f}, {math.degrees(hi):.1f}]"
-                )
-        return None
+        name, _, lo, hi = self.limited[out[0]]
+        return (
+            f"joint-limit: {name} at {math.degrees(q[out[0]]):.1f} deg, range "
+            f"[{math.degrees(lo):.1f}, {math.degrees(hi):.1f}]"
+        )

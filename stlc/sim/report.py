@@ -86,6 +86,7 @@ def gait_figures(result: EpisodeResult, settle: float) -> dict[str, object]:
     durations = np.array([s.t_end - s.t_start for s in done])
     box = RiemannianBox.of(result.config.gait(mass=1.0))  # the box does not depend on the mass
     rho = [float(box.rho(s.keyframe, s.stance)) for s in done if s.keyframe is not None]
+    cpu = result.cpu_time + result.build_cpu
     out = {
         "outcome": result.outcome.kind,
         "steps": len(done),
@@ -100,8 +101,7 @@ def gait_figures(result: EpisodeResult, settle: float) -> dict[str, object]:
         "rho_min": min(rho) if rho else math.nan,
         "rho_mean": float(np.mean(rho)) if rho else math.nan,
         "keyframes": len(rho),
-        "rtf_cpu": result.sim_time / cpu if (cpu := result.cpu_time + result.build_cpu) > 0
-        else math.nan,
+        "rtf_cpu": result.sim_time / cpu if cpu > 0 else math.nan,
         "rtf_cpu_loop": result.rtf_cpu_loop,
         "build_cpu": result.build_cpu,
     }
