@@ -10,8 +10,9 @@ time (``time.process_time``) is what the solve costs when the machine is shared 
 differ by the load of other processes). Writes ``mpc_timing.csv`` (one row per re-solve) and
 ``mpc_timing.png``, and prints the median and the 10-90 % spread per variant and N with the
 ratios time(N)/time(2) and between variants (:data:`RATIOS`), and for the MIP the split of a
-re-solve into building the program (0 when re-used), cvxpy's compilation (re-applying the
-parameters) and the solver (the backends' ``timings``), and the number of MILPs per re-solve.
+re-solve into building the program (0 when re-used), the parameters' values, cvxpy's
+compilation (re-applying them) and the solver (the backends' ``timings``), and the number of
+MILPs per re-solve.
 
     PYTHONPATH=. python bench/mpc_timing.py --out out/mpc_timing            # all, N = 1..6
     PYTHONPATH=. python bench/mpc_timing.py --backend smooth --N 2 6
@@ -48,8 +49,8 @@ RATIOS = (("smooth-k5", "smooth"), ("smooth-k5-sticky", "smooth-k5"), ("mip", "s
 
 #: Pushes of the default run: recoverable ones from four directions and phases.
 PUSHES = ("200@270:0.25", "160@90:0.5", "240@0:0", "200@180:0.75")
-FIELDS = ("backend", "N", "push", "step", "elapsed", "wall", "cpu", "build", "compile",
-          "solver", "milps", "status", "spec", "rho_check")
+FIELDS = ("backend", "N", "push", "step", "elapsed", "wall", "cpu", "build", "parameters",
+          "compile", "solver", "milps", "status", "spec", "rho_check")
 
 
 def time_episode(mpc: StlMpc, push: Push) -> list[dict]:
@@ -75,7 +76,7 @@ def time_episode(mpc: StlMpc, push: Push) -> list[dict]:
             plan = mpc.solve(x, stance, elapsed, foot)
             wall, cpu = time.perf_counter() - w0, time.process_time() - c0
             split = {k: sum(getattr(b, "timings", {}).get(k, 0.0) for b in mpc._backends.values())
-                     for k in ("build", "compile", "solve", "milps")}  # fmt: skip
+                     for k in ("build", "parameters", "compile", "solve", "milps")}  # fmt: skip
             step = state["step"]
             if step == 0 and elapsed == 0.0:  # romsim starts the push at phase x this T^0
                 state["push_at"] = push.phase * float(plan.T[0])
@@ -83,7 +84,8 @@ def time_episode(mpc: StlMpc, push: Push) -> list[dict]:
             if pushed or step == 1:
                 rows.append({"push": str(push), "step": step, "elapsed": round(elapsed, 4),
                              "wall": wall, "cpu": cpu, "build": split["build"],
-                             "compile": split["compile"], "solver": split["solve"],
+                             "parameters": split["parameters"], "compile": split["compile"],
+                             "solver": split["solve"],
                              "milps": int(split["milps"]), "status": plan.status,
                              "spec": plan.spec, "rho_check": plan.rho_check})  # fmt: skip
             return plan
@@ -104,7 +106,7 @@ def summarize(rows: list[dict]) -> dict[tuple[str, int], dict[str, float]]:
             stats[f"{what}_p10"] = float(np.percentile(v, 10))
             stats[f"{what}_p90"] = float(np.percentile(v, 90))
             stats[f"{what}_max"] = float(v.max())
-        for what in ("build", "compile", "solver", "milps"):
+        for what in ("build", "parameters", "compile", "solver", "milps"):
             stats[f"{what}_median"] = float(np.median([float(r[what]) for r in sel]))
         stats["milps_mean"] = float(np.mean([float(r["milps"]) for r in sel]))
         stats["fallbacks"] = sum(r["status"] == "fallback" for r in sel)
@@ -198,7 +200,8 @@ def main() -> None:
             share = (s["build_median"] + s["compile_median"]) / s["solver_median"]
             print(f"{backend} N = {N}: median build {1000 * s['build_median']:.1f} ms + cvxpy "
                   f"{1000 * s['compile_median']:.1f} ms per re-solve, solver "
-                  f"{1000 * s['solver_median']:.1f} ms: build / solve = {share:.1%}; "
+                  f"{1000 * s['solver_median']:.1f} ms: build / solve = {share:.1%}; the "
+                  f"parameters' values {1000 * s['parameters_median']:.1f} ms; "
                   f"MILPs per re-solve: median {s['milps_median']:.0f}, mean "
                   f"{s['milps_mean']:.1f}")  # fmt: skip
     for name, base in RATIOS:

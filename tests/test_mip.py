@@ -408,3 +408,36 @@ def test_a_completed_start_gives_scip_the_same_optimum(seed):
               solver_options={"emphasis": "easycip", "heuristics": "off"})  # fmt: skip
     assert out.status == "optimal" and out.info["start_given"]
     assert problem.value == pytest.approx(best, rel=1e-4, abs=1e-6)
+
+
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(0, 2**32 - 1))
+def test_a_kept_scip_model_solves_each_parameter_value_as_a_fresh_one(seed):
+    """A parametrised MILP (coefficients, equality and inequality right-hand sides, costs as
+    cvxpy Parameters) re-solved on one KeptModel: each optimum is that of the same MILP
+    written with the values as constants and solved from scratch; the model is built once,
+    and a problem of another structure is built afresh in its place."""
+    from stlc.synth.mip_solvers import KeptModel
+
+    rng = np.random.default_rng(seed)
+    z, y = cp.Variable(4, boolean=True), cp.Variable(3)
+    P, q = cp.Parameter((2, 3)), cp.Parameter(2)
+    e, w = cp.Parameter(), cp.Parameter(4, nonneg=True)
+
+    def problem(P, q, e, w):
+        return cp.Problem(cp.Minimize(w @ z + cp.norm1(y)),
+                          [P @ y <= q + 2 * z[:2], cp.sum(y) == e, y <= 4 * z[1:], y >= -4 * z[1:],
+                           cp.sum(z) >= 1])  # fmt: skip
+
+    kept_problem, keep = problem(P, q, e, w), KeptModel()
+    for _ in range(4):
+        P.value, q.value = rng.normal(size=(2, 3)), rng.normal(size=2)
+        e.value, w.value = float(rng.uniform(-2, 2)), rng.uniform(0.1, 2.0, 4)
+        out = run(kept_problem, "SCIP", keep=keep, start={z: np.ones(4)})
+        fresh = problem(P.value, q.value, e.value, w.value)
+        assert run(fresh, "SCIP").status == out.status == "optimal"
+        assert kept_problem.value == pytest.approx(fresh.value, rel=1e-6, abs=1e-7)
+    assert keep.builds == 1
+    other = cp.Problem(cp.Minimize(cp.sum(z)), [cp.sum(z) >= 2])
+    assert run(other, "SCIP", keep=keep).status == "optimal" and other.value == pytest.approx(2)
+    assert keep.builds == 2

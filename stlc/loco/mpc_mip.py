@@ -74,7 +74,7 @@ from stlc.loco.rom import N_INPUT, N_STATE, Y_NAMES, discrete_matrices, mirror, 
 from stlc.loco.transcription import CollisionLinearisation
 from stlc.loco.warm_start import retime
 from stlc.synth.mip import AUTO
-from stlc.synth.mip_solvers import SOLVERS, run
+from stlc.synth.mip_solvers import SOLVERS, KeptModel, run
 
 #: Offsets (s) of the T^0 candidates around the warm start's T^0; () solves one MILP.
 #: Measured (docs/locomotion-mpc.md): the nominal timing alone for push recovery; on stepping
@@ -180,8 +180,10 @@ class Backend:
         self.built_from: tuple | None = None
         self.builds = 0
         #: Seconds of the last solve's MILPs: building the program (0 when it was re-used),
-        #: cvxpy's application of the parameters (get_problem_data), the solver; and their
-        #: number ("milps").
+        #: the parameters' values (the check that the program holds the data, the tangents,
+        #: dynamics, collision rows and the MIP start), cvxpy's application of them
+        #: (get_problem_data, "compile"), the solver (with the kept model's update,
+        #: :class:`stlc.synth.mip_solvers.KeptModel`); and their number ("milps").
         self.timings: dict[str, float] = {}
 
     def solve(
@@ -194,16 +196,19 @@ class Backend:
         continuing: bool,
     ) -> Result:
         """Solve the MILPs of the timing candidates; keep the best plan by exact objective."""
-        tic = time.perf_counter()
-        data = _Data(x, elapsed, origin, guess, guess.signals())
-        ref = guess.x.reshape(self.knots.n_knots, N_STATE)
+        t0 = time.perf_counter()
         if self.program is None and self.built_from is not None:  # restored from a snapshot
             self.program = Program(self, *self.built_from)
-        if self.program is None or not self.program.holds(x, ref, origin, data.at):
+        t1 = time.perf_counter()
+        data = _Data(x, elapsed, origin, guess, guess.signals())
+        ref = guess.x.reshape(self.knots.n_knots, N_STATE)
+        fits = self.program is not None and self.program.holds(x, ref, origin, data.at)
+        t2 = time.perf_counter()
+        if not fits:
             self.program = Program(self, x, ref, origin, data.at)
             self.built_from = copy.deepcopy((x, ref, origin, data.at))
             self.builds += 1
-        self.timings = {"build": time.perf_counter() - tic}
+        self.timings = {"build": t1 - t0 + time.perf_counter() - t2, "parameters": t2 - t1}
         kept, kept_rho = self._scored(guess)
         if not self._collision_free(guess):
             kept = -np.inf
@@ -293,11 +298,14 @@ class Backend:
         program = self.program
         assert program is not None
         ref = data.guess.x.reshape(self.knots.n_knots, N_STATE)
+        tic = time.perf_counter()
         program.set(data.x, ref, data.origin, data.at, data.elapsed, T, trust, floor)
+        start = program.start(mip_start)
+        parameters = time.perf_counter() - tic
         out = run(program.problem, self.solver, self.time_limit,
-                  solver_options=self.solver_options, start=program.start(mip_start))  # fmt: skip
-        for key, value in (("compile", out.compile_time), ("solve", out.solve_time),
-                           ("milps", 1)):  # fmt: skip
+                  solver_options=self.solver_options, start=start, keep=program.kept)  # fmt: skip
+        for key, value in (("parameters", parameters), ("compile", out.compile_time),
+                           ("solve", out.solve_time), ("milps", 1)):  # fmt: skip
             self.timings[key] = self.timings.get(key, 0.0) + value
         message = f"{out.message} ({program.enc.n_binary} binaries)"
         X, U = program.X, program.U
@@ -444,6 +452,7 @@ class Program:
                  at: dict) -> None:  # fmt: skip
         b = self.backend = backend
         self._memo: tuple[dict | None, dict] = (None, {})
+        self.kept = KeptModel()  # the solver's model, kept between re-solves
         g, knots, K, S = b.gait, b.knots, b.K, b.S
         self.span = np.maximum(_need(x, ref), STATE_BOUNDS)
         box = np.broadcast_to(self.span, (knots.n_knots, N_STATE))

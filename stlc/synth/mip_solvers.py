@@ -276,27 +276,118 @@ def _scip_rows(model: Any, form: _Standard, xs: list) -> None:
         first += size
 
 
-def _scip_solve(
-    form: _Standard, opts: dict[str, Any], start: tuple, verbose: bool
-) -> dict[str, Any]:
+def _scip_milp(form: _Standard, verbose: bool) -> tuple[Any, Any, list]:
+    """SCIP's model of a MILP ``form``, the HiGHS instance it was written from (it completes
+    MIP starts, :func:`_completed`) and SCIP's variables in ``form``'s column order: HiGHS
+    writes the model as MPS (vectorised), SCIP reads it."""
     from pyscipopt import Model
 
     model = Model()
     model.hideOutput(not verbose)
-    _scip_settings(model, opts)
+    h = _highs_model(form, verbose)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, "model.mps")
+        h.writeModel(path)
+        model.readProblem(path)
+    named = {v.name: v for v in model.getVars()}  # SCIP orders them by type
     n = form.c.size
-    if not form.soc:  # a MILP: HiGHS writes it as MPS (vectorised), SCIP reads it
-        h = _highs_model(form, verbose)
-        with tempfile.TemporaryDirectory() as tmp:
-            path = os.path.join(tmp, "model.mps")
-            h.writeModel(path)
-            model.readProblem(path)
+    if len(named) != n:
+        raise RuntimeError(f"SCIP read {len(named)} of the model's {n} columns")
+    return model, h, [named[f"c{j}"] for j in range(n)]
+
+
+class KeptModel:
+    """The SCIP model of one parametrised MILP kept between its solves (``run(...,
+    keep=)``): while cvxpy's standard form keeps its structure (sizes, sparsity pattern,
+    integer columns), a re-solve writes only the coefficients, right-hand sides, costs and
+    bounds that changed into the kept SCIP model and into the HiGHS LP that completes its MIP
+    starts, instead of building both again (an MPS round trip). A form of another structure
+    is built afresh and kept in its place; problems with cones are never kept."""
+
+    def __init__(self) -> None:
+        self._form: _Standard | None = None
+        self._parts: tuple[Any, Any, list, list, np.ndarray] | None = None
+        self.builds = 0
+
+    def milp(self, form: _Standard, verbose: bool) -> tuple[Any, Any, list]:
+        """(SCIP model, HiGHS instance, SCIP variables) of ``form`` (:func:`_scip_milp`)."""
+        if self._parts is not None and self._same(form):
+            self._update(form)
+        else:
+            model, h, xs = _scip_milp(form, verbose)
+            named = {c.name: c for c in model.getConss()}
+            rows = [named.get(f"r{i}") for i in range(form.A.shape[0])]
+            keepable = all(c is not None for c in rows)
+            row_of = np.repeat(np.arange(form.A.shape[0]), np.diff(form.A.indptr))
+            self._parts = (model, h, xs, rows, row_of) if keepable else None
+            self.builds += 1
+            self._form = form
+            return model, h, xs
+        self._form = form
+        model, h, xs, _, _ = self._parts
+        return model, h, xs
+
+    def _same(self, form: _Standard) -> bool:
+        old = self._form
+        return (old is not None and old.A.shape == form.A.shape and old.n_eq == form.n_eq
+                and old.n_leq == form.n_leq and not form.soc
+                and np.array_equal(old.A.indptr, form.A.indptr)
+                and np.array_equal(old.A.indices, form.A.indices)
+                and np.array_equal(old.integer, form.integer))  # fmt: skip
+
+    def _update(self, form: _Standard) -> None:
+        old = self._form
+        model, h, xs, rows, row_of = self._parts
+        model.freeTransform()
+        A = form.A
+        for k in np.flatnonzero(old.A.data != A.data):
+            i, j, v = int(row_of[k]), int(A.indices[k]), float(A.data[k])
+            model.chgCoefLinear(rows[i], xs[j], v)
+            h.changeCoeff(i, j, v)
+        changed = np.flatnonzero(old.b != form.b)
+        for i in changed:
+            v, row = float(form.b[i]), rows[i]
+            if i < form.n_eq:  # lhs = rhs = v, in the order that keeps lhs <= rhs
+                first, second = ((model.chgRhs, model.chgLhs) if v >= old.b[i]
+                                 else (model.chgLhs, model.chgRhs))  # fmt: skip
+                first(row, v)
+                second(row, v)
+            else:
+                model.chgRhs(row, v)
+        if changed.size:
+            inf = h.getInfinity()
+            lower = np.where(changed < form.n_eq, form.b[changed], -inf)
+            h.changeRowsBounds(int(changed.size), changed.astype(np.int32), lower, form.b[changed])
+        costs = np.flatnonzero(old.c != form.c)
+        if costs.size:  # SCIP changes an objective as a whole
+            from pyscipopt import quicksum
+
+            model.setObjective(quicksum(float(form.c[j]) * xs[j] for j in np.flatnonzero(form.c)),
+                               "minimize")  # fmt: skip
+            h.changeColsCost(int(costs.size), costs.astype(np.int32), form.c[costs])
+        for j in np.flatnonzero((old.lb != form.lb) | (old.ub != form.ub)):
+            model.chgVarLb(xs[j], _finite(form.lb[j]))
+            model.chgVarUb(xs[j], _finite(form.ub[j]))
+            h.changeColBounds(int(j), float(form.lb[j]), float(form.ub[j]))
+
+
+def _scip_solve(
+    form: _Standard, opts: dict[str, Any], start: tuple, verbose: bool,
+    keep: KeptModel | None = None,
+) -> dict[str, Any]:
+    from pyscipopt import Model
+
+    n = form.c.size
+    if not form.soc:  # a MILP
+        model, h, xs = (keep.milp if keep is not None else _scip_milp)(form, verbose)
+        model.resetParams()  # a kept model: the last solve's settings go
+        model.hideOutput(not verbose)
+        _scip_settings(model, opts)
         start = _completed(form, start, h)
-        named = {v.name: v for v in model.getVars()}  # SCIP orders them by type
-        if len(named) != n:
-            raise RuntimeError(f"SCIP read {len(named)} of the model's {n} columns")
-        xs = [named[f"c{j}"] for j in range(n)]
     else:
+        model = Model()
+        model.hideOutput(not verbose)
+        _scip_settings(model, opts)
         xs = _scip_columns(model, form)
         _scip_rows(model, form, xs)
 
@@ -377,11 +468,13 @@ def run(
     solver_options: Mapping[str, Any] | None = None,
     start: Mapping[cp.Variable, Any] | None = None,
     relax: bool = False,
+    keep: KeptModel | None = None,
 ) -> SolveOutcome:
     """Solve ``problem`` with ``solver`` ("HIGHS" or "SCIP"); variable values are set when a
     solution exists. ``start`` maps variables to values of a MIP start (any subset: the
     solver completes or rejects it). ``relax`` solves the LP relaxation (integrality
-    dropped). Never raises for a solver failure: the outcome's status says it."""
+    dropped). ``keep`` (SCIP) holds the solver model between solves of this problem
+    (:class:`KeptModel`). Never raises for a solver failure: the outcome's status says it."""
     start_t = time.perf_counter()
     try:
         data, chain, inverse = problem.get_problem_data(
@@ -395,10 +488,12 @@ def run(
         return SolveOutcome("error", f"{solver} cannot take this problem: {err}")
     compiled, cpu = time.perf_counter(), time.process_time()
     opts = _options(solver, time_limit, dict(solver_options or {}))
-    solve = _highs_solve if solver == "HIGHS" else _scip_solve
     try:
         with _quiet(not verbose):
-            raw = solve(form, opts, columns, verbose)
+            if solver == "HIGHS":
+                raw = _highs_solve(form, opts, columns, verbose)
+            else:
+                raw = _scip_solve(form, opts, columns, verbose, keep)
     except Exception as err:  # a solver crash or a rejected option: report, do not raise
         message = f"{solver} failed: {type(err).__name__}: {err}"
         return SolveOutcome("error", message, compiled - start_t, time.perf_counter() - compiled)
