@@ -1,7 +1,9 @@
 """The STL-MPC's warm starts (:mod:`stlc.loco.mpc`): the bounds on the current step's remaining
 time, the CoM rolled out under swing inputs, the previous plan shifted to the present (the
-warm start of a re-solve and the fallback) and a plan retimed to other step durations (the
-MIP MPC's start for a candidate timing). Each satisfies the MPC's dynamics (eq. 5-6) exactly.
+warm start of a re-solve and the fallback), a plan retimed to other step durations (the
+MIP MPC's start for a candidate timing); each satisfies the MPC's dynamics (eq. 5-6) exactly.
+And a plan moved to a later state by its sensitivity (:func:`refined`: the loops with a
+planning latency refine the plan in use between solves).
 """
 
 from __future__ import annotations
@@ -11,8 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from stlc.loco.plan import LocoPlan
-from stlc.loco.rom import N_STATE, GaitParams, Stance, discrete_matrices, reset
+from stlc.loco.plan import SENSITIVE, LocoPlan
+from stlc.loco.rom import N_STATE, GaitParams, Stance, discrete_matrices, flow, reset
 
 _FLIP_U = np.array([1.0, -1.0, 1.0])
 
@@ -29,6 +31,32 @@ def first_step_bounds(
     floor = gait.dt_nom / 2
     lo, hi = max(bounds[0] - elapsed, floor), max(bounds[1] - elapsed, floor)
     return lo, hi
+
+
+#: The largest move of a plan by :func:`refined`: of the next foothold (m) and of the
+#: touchdown time (s); a larger first-order move is scaled down to it (a trust region: the
+#: sensitivity holds near the plan's state, and knows nothing of the constraints the solve
+#: left inactive).
+MAX_REFINE = (0.05, 0.05)
+
+
+def refined(plan: LocoPlan, x: np.ndarray, age: float, gait: GaitParams) -> LocoPlan:
+    """``plan``, made ``age`` seconds ago, moved to the ROM state ``x`` measured now (same
+    step) by its first-order sensitivity (:attr:`LocoPlan.sensitivity`; the sensitivity-based
+    update of advanced-step MPC): ``x`` is carried back by the LIPM flow to the plan's time, and
+    the plan moved by its derivative times the difference, within :data:`MAX_REFINE`; the
+    touchdown stays in T^0's bounds and at least half a knot from now."""
+    back = flow(x, np.zeros(3), -age, gait)
+    delta = (back - plan.x[0, 0])[list(SENSITIVE)]
+    lo, hi = first_step_bounds(plan.elapsed, gait, (gait.T_min, gait.T_max))
+    rest = plan.n_segments - 1
+    lower = np.r_[max(lo, age + gait.dt_nom / 2), np.full(rest, gait.T_min)]
+    upper = np.r_[hi, np.full(rest, gait.T_max)]
+    step = plan.moved(delta, lower, upper)
+    foot = np.linalg.norm(step.footholds[1, :2] - plan.footholds[1, :2])
+    scale = min(1.0, MAX_REFINE[0] / max(foot, 1e-9),
+                MAX_REFINE[1] / max(abs(step.T[0] - plan.T[0]), 1e-9))  # fmt: skip
+    return step if scale == 1.0 else plan.moved(scale * delta, lower, upper)
 
 
 def rollout(x: np.ndarray, u: np.ndarray, T: np.ndarray, gait: GaitParams) -> np.ndarray:

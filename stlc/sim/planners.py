@@ -22,19 +22,13 @@ from typing import Any
 import numpy as np
 
 from stlc.loco import alip as rom_alip
-from stlc.loco.plan import SENSITIVE, LocoPlan, Planner
+from stlc.loco.plan import LocoPlan, Planner
 from stlc.loco.reference import GaitReference, SwingShape, reference_from_plan
-from stlc.loco.rom import GaitParams, flow
-from stlc.loco.warm_start import first_step_bounds
+from stlc.loco.rom import GaitParams
+from stlc.loco.warm_start import first_step_bounds, refined
 from stlc.sim.alip import AlipPlanner
 from stlc.sim.estimator import RomEstimate
 from stlc.sim.schedule import ReferencePlanner
-
-#: The largest move of a plan by :meth:`RomPlanner.refine`: of the next foothold (m) and of the
-#: touchdown time (s); a larger first-order move is scaled down to it (a trust region: the
-#: sensitivity holds near the plan's state, and knows nothing of the constraints the solve
-#: left inactive).
-MAX_REFINE = (0.05, 0.05)
 
 #: A refinement that would move the reference in use by less than this, in the next foothold
 #: (m) and the touchdown time (s), is skipped (the reference in use kept): in a steady walk
@@ -83,11 +77,9 @@ class RomPlanner:
     0 put a foothold off its stone).
 
     Between plans, :meth:`refine` moves the plan in use to the state measured now by the
-    plan's own first-order sensitivity (:attr:`LocoPlan.sensitivity`, when the planner gives
-    one; ``refine=False`` turns this off): the measured CoM state is carried back by the LIPM
-    flow to the time the plan was made from, and the plan is moved by its derivative times
-    the difference (the sensitivity-based update of advanced-step MPC), so that a plan that
-    arrives late still answers the state at its arrival, and every tick after it. A move below
+    plan's own first-order sensitivity (:func:`stlc.loco.warm_start.refined`, when the planner
+    gives one; ``refine=False`` turns this off), so that a plan that arrives late still
+    answers the state at its arrival, and every tick after it. A move below
     :data:`REFINE_SKIP` keeps the reference in use (a quarter of the loop's CPU went to
     refinements, most of them sub-millimetre in a steady walk)."""
 
@@ -158,17 +150,7 @@ class RomPlanner:
             return None
         plan, start, z_liftoff, _ = made
         g = self.gait
-        back = flow(self._rom_state(est), np.zeros(3), current.t0 - est.t, g)
-        delta = (back - plan.x[0, 0])[list(SENSITIVE)]
-        lo, hi = first_step_bounds(plan.elapsed, g, (g.T_min, g.T_max))
-        rest = plan.n_segments - 1
-        lower = np.r_[max(lo, est.t - current.t0 + g.dt_nom / 2), np.full(rest, g.T_min)]
-        upper = np.r_[hi, np.full(rest, g.T_max)]
-        step = plan.moved(delta, lower, upper)
-        foot = np.linalg.norm(step.footholds[1, :2] - plan.footholds[1, :2])
-        scale = min(1.0, MAX_REFINE[0] / max(foot, 1e-9),
-                    MAX_REFINE[1] / max(abs(step.T[0] - plan.T[0]), 1e-9))  # fmt: skip
-        moved = step if scale == 1.0 else plan.moved(scale * delta, lower, upper)
+        moved = refined(plan, self._rom_state(est), est.t - current.t0, g)
         if (np.linalg.norm(moved.footholds[1, :2] - current.footholds[0, :2]) < REFINE_SKIP[0]
                 and abs(moved.T[0] - current.t_remaining) < REFINE_SKIP[1]):  # fmt: skip
             return None
