@@ -11,13 +11,16 @@ until then the plan in use is executed from the measured state (its footholds an
 last plan's next step until its first plan arrives. The ROM is the MPC's own model, so what the
 latency costs here it costs on any robot. The MPC has the MuJoCo loop's settings (k = 5, the
 MLPs, the sticky chain) and the robot's mass and speed; ALIP's closed form runs without latency.
-The loop calls the planner every 40 ms, so latencies are taken in multiples of it.
+The loop calls the planner every 40 ms, so latencies are taken in multiples of it. ``--keep``
+runs the MPC with ``StlMpc(keep=True)``: a solve whose plan the previous one beats is not
+used (:class:`Delayed` keeps the plan in use when such a solve arrives).
 
 Prints the recovered count per controller and latency and how many pushes recover at every
 latency given; writes one CSV row per episode (``--out``).
 
     PYTHONPATH=. python bench/rom_latency.py --latency 0 0.04 0.08 --phases 0.5 \\
         --out out/rom_latency.csv
+    PYTHONPATH=. python bench/rom_latency.py --controller smooth-mpc --keep --phases 0.5
 """
 
 from __future__ import annotations
@@ -62,7 +65,9 @@ class Delayed:
                 t = t_last + float(returned.T[0])
                 self._step_start, self._pending = t, None  # a solve for the old step: abandoned
         if self._pending is not None and t >= self._pending[1] + self.latency - 1e-9:
-            self._current, self._pending = self._pending, None
+            if self._pending[0].status != "kept":  # kept: the plan in use beat the solve
+                self._current = self._pending
+            self._pending = None
         if self._pending is None:
             plan = self.inner.solve(x, stance, elapsed, foot)
             if self._current is None:  # the episode's first plan: made before it starts
@@ -81,7 +86,7 @@ class Delayed:
         return out
 
 
-def _planner(controller: str, latency: float, refine: bool) -> Planner:
+def _planner(controller: str, latency: float, refine: bool, keep: bool) -> Planner:
     from stlc.loco.alip import RomAlipPlanner
     from stlc.loco.collision import CollisionModel
     from stlc.loco.mpc import StlMpc
@@ -93,21 +98,21 @@ def _planner(controller: str, latency: float, refine: bool) -> Planner:
         inner: Planner = RomAlipPlanner(gait=g, v_des=(0.3, 0.0))
     else:
         inner = StlMpc(gait=g, collision=CollisionModel.load(), k=SIM_SHARPNESS,
-                       sensitivity=refine, sticky=True)  # fmt: skip
+                       sensitivity=refine, sticky=True, keep=keep)  # fmt: skip
     return inner if latency == 0 else Delayed(inner, latency, refine)
 
 
-_PLANNERS: dict[tuple[str, float, bool], Planner] = {}
+_PLANNERS: dict[tuple[str, float, bool, bool], Planner] = {}
 
 
-def _episode(job: tuple[str, float, bool, str]) -> dict:
-    controller, latency, refine, push = job
-    key = (controller, latency, refine)
+def _episode(job: tuple[str, float, bool, bool, str]) -> dict:
+    controller, latency, refine, keep, push = job
+    key = (controller, latency, refine, keep)
     if key not in _PLANNERS:  # one planner per worker and configuration (the NLPs' build)
-        _PLANNERS[key] = _planner(controller, latency, refine)
+        _PLANNERS[key] = _planner(controller, latency, refine, keep)
     ep = simulate(_PLANNERS[key], Push.parse(push))
-    return {"controller": controller, "latency": latency, "refine": refine, "push": push,
-            "recovered": bool(ep.recovered), "reason": ep.reason}  # fmt: skip
+    return {"controller": controller, "latency": latency, "refine": refine, "keep": keep,
+            "push": push, "recovered": bool(ep.recovered), "reason": ep.reason}  # fmt: skip
 
 
 def main() -> None:
@@ -115,6 +120,8 @@ def main() -> None:
     ap.add_argument("--latency", type=float, nargs="+", default=[0.0, 0.04, 0.08])
     ap.add_argument("--controller", action="append", choices=("smooth-mpc", "alip"))
     ap.add_argument("--no-refine", action="store_true")
+    ap.add_argument("--keep", action="store_true",
+                    help="StlMpc(keep=True): a solve worse than the plan in use is not used")
     ap.add_argument("--phases", type=float, nargs="+", default=[0.5])
     ap.add_argument("--random", type=int, default=0, help="random pushes instead of the grid")
     ap.add_argument("--seed", type=int, default=2026)
@@ -126,15 +133,16 @@ def main() -> None:
     pushes = ([str(p) for p in random_pushes(args.random, args.seed)] if args.random else
               [str(p) for p in PushGrid(PAPER_GRID.forces, PAPER_GRID.directions,
                                         tuple(args.phases)).cases()])  # fmt: skip
-    refine = not args.no_refine
-    jobs = [("alip", 0.0, refine, p) for p in pushes if "alip" in (args.controller or ["alip"])]
+    refine, keep = not args.no_refine, args.keep
+    controllers = args.controller or ["alip", "smooth-mpc"]
+    jobs = [("alip", 0.0, refine, keep, p) for p in pushes if "alip" in controllers]
     for L in args.latency:
-        if "smooth-mpc" in (args.controller or ["smooth-mpc"]):
-            jobs += [("smooth-mpc", L, refine, p) for p in pushes]
+        if "smooth-mpc" in controllers:
+            jobs += [("smooth-mpc", L, refine, keep, p) for p in pushes]
     os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
     rows = []
     with ProcessPoolExecutor(args.workers) as pool, open(args.out, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=["controller", "latency", "refine", "push",
+        writer = csv.DictWriter(f, fieldnames=["controller", "latency", "refine", "keep", "push",
                                                "recovered", "reason"])  # fmt: skip
         writer.writeheader()
         for i, row in enumerate(pool.map(_episode, jobs, chunksize=4)):
@@ -148,7 +156,7 @@ def main() -> None:
         sets.setdefault((r["controller"], r["latency"]), set())
         if r["recovered"]:
             sets[(r["controller"], r["latency"])].add(r["push"])
-    print(f"{len(pushes)} pushes; refined between solves: {refine}")
+    print(f"{len(pushes)} pushes; refined between solves: {refine}; keep: {keep}")
     for (controller, L), s in sorted(sets.items()):
         print(f"{controller:10s} latency {1000 * L:5.0f} ms: {len(s)} recovered")
     mpc = [s for (c, _), s in sets.items() if c == "smooth-mpc"]

@@ -9,7 +9,8 @@ and the largest recovered force per direction and phase, and writes the report o
 
     python bench/rom_push_grid.py --planner alip --planner smooth-mpc --out out/rom_push
 
-``--collision`` gives the STL-MPC the self-collision constraint (7) with the shipped MLPs;
+``--collision`` gives the STL-MPC the self-collision constraint (7) with the shipped MLPs,
+``--keep`` keeps a previous plan that beats the re-solve (``StlMpc(keep=True)``);
 ``--random N --seed S`` replaces the grid by N pushes drawn at random (forces 100-350 N, any
 direction, phases 0-0.8: the off-grid check of issue 13).
 
@@ -43,6 +44,8 @@ def main() -> int:
                     default=PAPER_GRID.phases, help="phases of the grid (default: the paper's)")
     ap.add_argument("--collision", action="store_true",
                     help="the STL-MPC with the self-collision MLPs (constraint 7)")
+    ap.add_argument("--keep", action="store_true",
+                    help="StlMpc(keep=True): a re-solve worse than the previous plan keeps it")
     ap.add_argument("--random", type=int, metavar="N",
                     help="N random pushes (100-350 N, any direction, phases 0-0.8) instead")
     ap.add_argument("--seed", type=int, default=0, help="seed of --random")
@@ -50,12 +53,13 @@ def main() -> int:
     names = args.planner or sorted(ROM_PLANNERS)
     grid = (random_pushes(args.random, args.seed) if args.random
             else PushGrid(PAPER_GRID.forces, PAPER_GRID.directions, args.phases))
-    collision = {"collision": True} if args.collision else {}
+    mpc_options = {**({"collision": True} if args.collision else {}),
+                   **({"keep": True} if args.keep else {})}
     path = args.out / "rom_push_grid.csv"
     executor = make_executor(args.workers, args.dask, args.scheduler)
     try:
         grid_specs = [s for name in names
-                      for s in specs(name, grid, **({} if name == "alip" else collision))]
+                      for s in specs(name, grid, **({} if name == "alip" else mpc_options))]
         summary = run_sweep(grid_specs, path, executor)
     finally:
         executor.close()

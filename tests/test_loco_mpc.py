@@ -2,6 +2,8 @@
 guards, duration bounds), are checked by the exact monitor, walk periodically on the ROM,
 degrade gracefully (least-violating plans, flagged fallbacks) and honour the collision hook."""
 
+import dataclasses
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -188,6 +190,47 @@ def test_a_sticky_chain_starts_a_step_where_it_fell_to():
         assert second.message.startswith("mpc_each:") is not sticky, second.message
         step = mpc.solve(NOM.state(Stance.RIGHT, 0.0), Stance.RIGHT, 0.0)
         assert step.message.startswith("mpc_each:"), step.message
+
+
+def test_keep_never_trades_the_previous_plan_for_a_worse_solve():
+    """``keep``: when the solve's plan is worse (exact monitor) than the previous plan shifted
+    to the present, the shifted plan is returned, flagged "kept" (and ok); a better solve is
+    used. The worse solve: the backend made to return the ALIP plan from a state 0.4 m/s off,
+    whose robustness from this state is far below the walking plan's."""
+    from stlc.loco.mpc_problem import Result
+
+    x0, x1 = NOM.state(Stance.LEFT, 0.0), NOM.state(Stance.LEFT, 0.04)
+    bounds1 = first_step_bounds(0.04, GAIT, (GAIT.T_min, GAIT.T_max))
+    for keep in (True, False):
+        mpc = StlMpc(spec="mpc", keep=keep)
+        first = mpc.solve(x0, Stance.LEFT, 0.0)
+        assert first.ok and first.rho_check > 0
+        backend = mpc._backend("mpc", Stance.LEFT)
+        off = x1.copy()
+        off[4] += 0.4
+        bad = mpc.alip_guess(off, Stance.LEFT, 0.04, np.zeros(3), bounds1)
+        backend.solve = lambda *args, bad=bad: Result(dataclasses.replace(bad, status="optimal"),
+                                                      "made worse")  # fmt: skip
+        second = mpc.solve(x1, Stance.LEFT, 0.04)
+        shifted = shift_plan(first, x1, Stance.LEFT, 0.04, bounds1, GAIT)
+        rho_shifted, rho_bad = _rho_by_hand(shifted, "mpc"), _rho_by_hand(bad, "mpc")
+        assert rho_shifted > rho_bad + 0.1
+        if keep:
+            assert second.status == "kept" and second.ok
+            np.testing.assert_allclose(second.x, shifted.x)
+            assert second.rho_check == pytest.approx(rho_shifted, abs=1e-9)
+        else:
+            np.testing.assert_allclose(second.x, bad.x)
+            assert second.rho_check == pytest.approx(rho_bad, abs=1e-9)
+    # a solve better than the previous plan is used: the previous plan made the bad one
+    mpc = StlMpc(spec="mpc", keep=True)
+    backend = mpc._backend("mpc", Stance.LEFT)
+    backend.solve = lambda *args: Result(dataclasses.replace(bad, status="optimal"), "worse")
+    first = mpc.solve(x0, Stance.LEFT, 0.0)
+    del backend.solve
+    second = mpc.solve(x1, Stance.LEFT, 0.04)
+    shifted = shift_plan(first, x1, Stance.LEFT, 0.04, bounds1, GAIT)
+    assert second.status == "optimal" and second.rho_check > _rho_by_hand(shifted, "mpc") + 0.1
 
 
 @pytest.mark.parametrize("backend", ["smooth", "mip"])

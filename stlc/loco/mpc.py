@@ -91,6 +91,10 @@ class StlMpc:
     each call). ``sticky``: within a step, a solve starts the chain at the spec the step's
     last plan was for (a stronger spec that could not be met earlier in the step is not tried
     again until the next step; after a push this halves the solves of the MuJoCo loop).
+    ``keep``: when the previous plan (shifted to the present) has a higher exact robustness
+    than the new solve's plan, the previous plan is kept (``status="kept"``): a re-solve
+    then never trades the plan being executed for a worse one (the solver's local optimum
+    near the start is not always better than the start; docs/sim-mpc.md measures it).
     """
 
     def __init__(
@@ -115,6 +119,7 @@ class StlMpc:
         budget: float | None = None,
         sensitivity: bool = False,
         sticky: bool = False,
+        keep: bool = False,
     ) -> None:
         if backend not in BACKENDS:
             choices = ", ".join(BACKENDS)
@@ -156,6 +161,7 @@ class StlMpc:
         self.budget = budget
         self.sensitivity = bool(sensitivity)
         self.sticky = bool(sticky)
+        self.keep = bool(keep)
         self.name = name or f"{backend}-mpc"
         self._module = importlib.import_module(BACKENDS[backend])
         self._backends: dict[tuple[str, Stance], MpcBackend] = {}
@@ -220,7 +226,8 @@ class StlMpc:
         first = self.specs.index(prev.spec) if sticks else 0
         for name in self.specs[first:]:
             formula = self.formulas[name]
-            guess = max(starts, key=lambda s: self.check(s, formula))
+            scores = [self.check(s, formula) for s in starts]
+            guess = starts[int(np.argmax(scores))]
             backend = self._backend(name, stance)
             continuing = guess is shifted and same_step and prev.ok and prev.spec == name
             result = backend.solve(x, elapsed, origin, guess, bounds0, continuing)
@@ -236,6 +243,9 @@ class StlMpc:
                 spec=name,
             )
             plan = dataclasses.replace(plan, rho_check=self.check(plan, formula))
+            if self.keep and starts[0] is shifted and scores[0] > plan.rho_check:
+                plan = dataclasses.replace(shifted, status="kept", planner=self.name, spec=name,
+                                           rho_check=scores[0])  # fmt: skip
             chosen = plan
             if plan.rho_check > 0:
                 break

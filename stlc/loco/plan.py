@@ -46,7 +46,8 @@ class LocoPlan:
     planner: str = ""
     status: str = "ok"
     """``"ok"`` (a closed-form planner), a solver status (``"optimal"``, ``"feasible"``, ...),
-    or ``"fallback"`` (a failed solve replaced by the shifted previous plan)."""
+    ``"kept"`` (the shifted previous plan, better than the solve: ``StlMpc(keep=True)``) or
+    ``"fallback"`` (a failed solve replaced by the shifted previous plan)."""
     message: str = ""
     rho: float | None = None
     """The optimiser's (smooth or MIP) robustness; None for ALIP."""
@@ -109,8 +110,8 @@ class LocoPlan:
 
     @property
     def ok(self) -> bool:
-        """The plan comes from a successful solve (or a closed-form planner)."""
-        return self.status in ("ok", "optimal", "feasible")
+        """The plan comes from a successful solve (or a closed-form planner, or was kept)."""
+        return self.status in ("ok", "optimal", "feasible", "kept")
 
     @property
     def dt(self) -> np.ndarray:

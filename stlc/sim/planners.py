@@ -120,6 +120,8 @@ class RomPlanner:
             x[6:9] = current.planned.at(est.t)[0] if steady else start[0]
         x[8] -= est.ground
         self._plan = self.planner.solve(x, est.stance, est.t - est.t_touchdown, foot=est.origin)
+        if self._plan.status == "kept" and current is not None:
+            return current  # the plan in use beat the new solve (StlMpc(keep=True))
         if self._steady and self._of_this_step(current, est):  # not the step's first plan
             moved = self._plan.footholds[1, :2] - current.footholds[0, :2]
             if np.linalg.norm(moved) > STEADY_MOVE:
