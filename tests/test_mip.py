@@ -441,3 +441,27 @@ def test_a_kept_scip_model_solves_each_parameter_value_as_a_fresh_one(seed):
     other = cp.Problem(cp.Minimize(cp.sum(z)), [cp.sum(z) >= 2])
     assert run(other, "SCIP", keep=keep).status == "optimal" and other.value == pytest.approx(2)
     assert keep.builds == 2
+
+
+def test_a_kept_model_that_fails_to_update_is_built_afresh():
+    """A kept SCIP model whose update raises is replaced by a new build: the solve still
+    reaches the optimum of the new parameter values."""
+    from stlc.synth.mip_solvers import KeptModel
+
+    z, y = cp.Variable(3, boolean=True), cp.Variable(2)
+    q = cp.Parameter(2)
+    problem = cp.Problem(cp.Minimize(cp.sum(z) + cp.norm1(y)), [y >= q - 2 * z[:2], cp.sum(z) >= 1])
+    keep = KeptModel()
+    q.value = np.array([0.5, 0.5])
+    assert run(problem, "SCIP", keep=keep).status == "optimal"
+
+    def broken(form):
+        raise RuntimeError("SCIP refused the change")
+
+    keep._update = broken
+    q.value = np.array([3.0, -1.0])
+    out = run(problem, "SCIP", keep=keep)
+    fresh = cp.Problem(cp.Minimize(cp.sum(z) + cp.norm1(y)),
+                       [y >= np.array([3.0, -1.0]) - 2 * z[:2], cp.sum(z) >= 1])
+    assert run(fresh, "SCIP").status == out.status == "optimal"
+    assert problem.value == pytest.approx(fresh.value, abs=1e-7) and keep.builds == 2

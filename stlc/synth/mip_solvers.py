@@ -311,21 +311,24 @@ class KeptModel:
 
     def milp(self, form: _Standard, verbose: bool) -> tuple[Any, Any, list]:
         """(SCIP model, HiGHS instance, SCIP variables) of ``form`` (:func:`_scip_milp`)."""
-        if self._parts is not None and self._same(form):
-            self._update(form)
+        parts = self._parts
+        if parts is not None and self._same(form):
+            try:
+                self._update(form)
+            except Exception:  # a model that will not take the change: built afresh below
+                parts = None
         else:
+            parts = None
+        if parts is None:
             model, h, xs = _scip_milp(form, verbose)
             named = {c.name: c for c in model.getConss()}
             rows = [named.get(f"r{i}") for i in range(form.A.shape[0])]
-            keepable = all(c is not None for c in rows)
             row_of = np.repeat(np.arange(form.A.shape[0]), np.diff(form.A.indptr))
-            self._parts = (model, h, xs, rows, row_of) if keepable else None
+            parts = (model, h, xs, rows, row_of)
             self.builds += 1
-            self._form = form
-            return model, h, xs
-        self._form = form
-        model, h, xs, _, _ = self._parts
-        return model, h, xs
+        keepable = all(c is not None for c in parts[3])  # SCIP named every row as HiGHS did
+        self._parts, self._form = (parts if keepable else None), form
+        return parts[0], parts[1], parts[2]
 
     def _same(self, form: _Standard) -> bool:
         old = self._form
