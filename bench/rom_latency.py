@@ -162,7 +162,33 @@ def main() -> None:
     mpc = [s for (c, _), s in sets.items() if c == "smooth-mpc"]
     if len(mpc) > 1:
         print(f"smooth-mpc at every latency: {len(set.intersection(*mpc))}")
-    print(f"wrote {args.out}")
+    png = plot(sets, len(pushes), os.path.splitext(args.out)[0] + ".png")
+    print(f"wrote {args.out} and {png}")
+
+
+def plot(sets: dict[tuple[str, float], set[str]], n: int, png: str) -> str:
+    """Recovered pushes against the latency: the MPC's bars, ALIP's count as a line."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5, 3.2))
+    mpc = sorted((L, len(s)) for (c, L), s in sets.items() if c == "smooth-mpc")
+    if mpc:
+        ax.bar([f"{1000 * L:.0f}" for L, _ in mpc], [k for _, k in mpc], color="tab:blue",
+               label="smooth STL-MPC")  # fmt: skip
+    for (c, _), s in sets.items():
+        if c == "alip":
+            ax.axhline(len(s), color="tab:orange", label="ALIP (no latency)")
+    ax.set_xlabel("planning latency (ms)")
+    ax.set_ylabel(f"recovered (of {n})")
+    ax.set_title("ROM push recovery under the MuJoCo loop's latency rule", fontsize=9)
+    ax.legend(fontsize=8, loc="best")
+    fig.tight_layout()
+    fig.savefig(png, dpi=120)
+    plt.close(fig)
+    return png
 
 
 if __name__ == "__main__":
