@@ -11,16 +11,17 @@ until then the plan in use is executed from the measured state (its footholds an
 last plan's next step until its first plan arrives. The ROM is the MPC's own model, so what the
 latency costs here it costs on any robot. The MPC has the MuJoCo loop's settings (k = 5, the
 MLPs, the sticky chain) and the robot's mass and speed; ALIP's closed form runs without latency.
-The loop calls the planner every 40 ms, so latencies are taken in multiples of it. ``--keep``
-runs the MPC with ``StlMpc(keep=True)``: a solve whose plan the previous one beats is not
-used (:class:`Delayed` keeps the plan in use when such a solve arrives).
+The loop calls the planner every 40 ms, so latencies are taken in multiples of it. The MPC
+keeps a previous plan that beats the new solve (``StlMpc(keep=True)``, the default:
+:class:`Delayed` then keeps the plan in use when such a solve arrives); ``--no-keep`` uses
+every solve's plan.
 
 Prints the recovered count per controller and latency and how many pushes recover at every
 latency given; writes one CSV row per episode (``--out``).
 
     PYTHONPATH=. python bench/rom_latency.py --latency 0 0.04 0.08 --phases 0.5 \\
         --out out/rom_latency.csv
-    PYTHONPATH=. python bench/rom_latency.py --controller smooth-mpc --keep --phases 0.5
+    PYTHONPATH=. python bench/rom_latency.py --no-keep --phases 0.5
 """
 
 from __future__ import annotations
@@ -120,8 +121,8 @@ def main() -> None:
     ap.add_argument("--latency", type=float, nargs="+", default=[0.0, 0.04, 0.08])
     ap.add_argument("--controller", action="append", choices=("smooth-mpc", "alip"))
     ap.add_argument("--no-refine", action="store_true")
-    ap.add_argument("--keep", action="store_true",
-                    help="StlMpc(keep=True): a solve worse than the plan in use is not used")
+    ap.add_argument("--no-keep", action="store_true",
+                    help="StlMpc(keep=False): every solve's plan is used")
     ap.add_argument("--phases", type=float, nargs="+", default=[0.5])
     ap.add_argument("--random", type=int, default=0, help="random pushes instead of the grid")
     ap.add_argument("--seed", type=int, default=2026)
@@ -133,7 +134,7 @@ def main() -> None:
     pushes = ([str(p) for p in random_pushes(args.random, args.seed)] if args.random else
               [str(p) for p in PushGrid(PAPER_GRID.forces, PAPER_GRID.directions,
                                         tuple(args.phases)).cases()])  # fmt: skip
-    refine, keep = not args.no_refine, args.keep
+    refine, keep = not args.no_refine, not args.no_keep
     controllers = args.controller or ["alip", "smooth-mpc"]
     jobs = [("alip", 0.0, refine, keep, p) for p in pushes if "alip" in controllers]
     for L in args.latency:

@@ -10,7 +10,8 @@ and the largest recovered force per direction and phase, and writes the report o
     python bench/rom_push_grid.py --planner alip --planner smooth-mpc --out out/rom_push
 
 ``--collision`` gives the STL-MPC the self-collision constraint (7) with the shipped MLPs,
-``--keep`` keeps a previous plan that beats the re-solve (``StlMpc(keep=True)``);
+``--no-keep`` uses every re-solve's plan (``StlMpc(keep=False)``; the default keeps a previous
+plan that beats the re-solve);
 ``--random N --seed S`` replaces the grid by N pushes drawn at random (forces 100-350 N, any
 direction, phases 0-0.8: the off-grid check of issue 13).
 
@@ -44,8 +45,8 @@ def main() -> int:
                     default=PAPER_GRID.phases, help="phases of the grid (default: the paper's)")
     ap.add_argument("--collision", action="store_true",
                     help="the STL-MPC with the self-collision MLPs (constraint 7)")
-    ap.add_argument("--keep", action="store_true",
-                    help="StlMpc(keep=True): a re-solve worse than the previous plan keeps it")
+    ap.add_argument("--no-keep", action="store_true",
+                    help="StlMpc(keep=False): every re-solve's plan is used")
     ap.add_argument("--random", type=int, metavar="N",
                     help="N random pushes (100-350 N, any direction, phases 0-0.8) instead")
     ap.add_argument("--seed", type=int, default=0, help="seed of --random")
@@ -54,7 +55,7 @@ def main() -> int:
     grid = (random_pushes(args.random, args.seed) if args.random
             else PushGrid(PAPER_GRID.forces, PAPER_GRID.directions, args.phases))
     mpc_options = {**({"collision": True} if args.collision else {}),
-                   **({"keep": True} if args.keep else {})}
+                   **({"keep": False} if args.no_keep else {})}
     path = args.out / "rom_push_grid.csv"
     executor = make_executor(args.workers, args.dask, args.scheduler)
     try:

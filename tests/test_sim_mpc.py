@@ -153,3 +153,24 @@ def test_the_rom_swing_foot_is_the_plans_own_path_in_a_steady_walk():
         assert planner.after_touchdown == 0.0
     planner.continuation(_estimate(0.8, x0))
     assert planner.after_touchdown == planners.DOUBLE_SUPPORT
+
+
+def test_a_kept_plan_keeps_the_reference_in_use():
+    """A planner that answers "kept" (StlMpc(keep=True): the previous plan beat the solve)
+    leaves RomPlanner's reference in use as it is; any other plan makes a new reference."""
+    import dataclasses
+
+    from stlc.loco.alip import RomAlipPlanner
+    from stlc.loco.rom import GaitParams, NominalGait, Stance
+    from stlc.sim.planners import RomPlanner
+
+    gait = GaitParams()
+    inner = RomAlipPlanner(gait=gait)
+    planner = RomPlanner(inner, gait)
+    x = NominalGait.of(gait).state(Stance.LEFT, 0.1)
+    first = planner.plan(_estimate(0.1, x), None)
+    solve = inner.solve
+    inner.solve = lambda *a, **k: dataclasses.replace(solve(*a, **k), status="kept")
+    assert planner.plan(_estimate(0.12, x), first) is first
+    inner.solve = solve
+    assert planner.plan(_estimate(0.12, x), first) is not first

@@ -91,10 +91,11 @@ class StlMpc:
     each call). ``sticky``: within a step, a solve starts the chain at the spec the step's
     last plan was for (a stronger spec that could not be met earlier in the step is not tried
     again until the next step; after a push this halves the solves of the MuJoCo loop).
-    ``keep``: when the previous plan (shifted to the present) has a higher exact robustness
-    than the new solve's plan, the previous plan is kept (``status="kept"``): a re-solve
-    then never trades the plan being executed for a worse one (the solver's local optimum
-    near the start is not always better than the start; docs/sim-mpc.md measures it).
+    ``keep`` (default on): when the previous plan (shifted to the present) has a higher exact
+    robustness than the new solve's plan, the previous plan is kept (``status="kept"``): a
+    re-solve then never trades the plan being executed for a worse one (the solver's local
+    optimum near the start is not always better than the start). On the ROM grid with the
+    MLPs it recovers 306 of 432 pushes against 242 without (ALIP 177; docs/sim-mpc.md).
     """
 
     def __init__(
@@ -119,7 +120,7 @@ class StlMpc:
         budget: float | None = None,
         sensitivity: bool = False,
         sticky: bool = False,
-        keep: bool = False,
+        keep: bool = True,
     ) -> None:
         if backend not in BACKENDS:
             choices = ", ".join(BACKENDS)

@@ -213,7 +213,9 @@ def _stl_mpc(backend: str) -> Callable[[GaitParams, tuple[float, float]], RomPla
     of the shipped MLPs (eps = 0.03 m), the smooth robustness at :data:`SIM_SHARPNESS` and a
     sticky spec chain (``StlMpc(sticky=True)``: after a push, a step whose chain fell to the
     weaker spec does not solve the stronger one again at every re-plan, which doubled the
-    solve times where they matter most; docs/sim-mpc.md); its nominal gait (the Riemannian
+    solve times where they matter most; docs/sim-mpc.md), and without ``keep`` (on the robot
+    at 70 ms it recovers no more pushes, and the 20 s walk's steps spread by 2.3 cm with it);
+    its nominal gait (the Riemannian
     region's centre) walks at the commanded forward speed; ``stones`` (world frame) switch it
     to the stones specs (StlMpc's defaults otherwise)."""
 
@@ -222,7 +224,8 @@ def _stl_mpc(backend: str) -> Callable[[GaitParams, tuple[float, float]], RomPla
         from stlc.loco.mpc import StlMpc
 
         walking = dataclasses.replace(gait, v_nom=v[0]) if v[0] > 0 else gait
-        flat = {"k": SIM_SHARPNESS, "sensitivity": True, "sticky": True} if stones is None else {}
+        flat = ({"k": SIM_SHARPNESS, "sensitivity": True, "sticky": True, "keep": False}
+                if stones is None else {"keep": False})  # fmt: skip
         mpc = StlMpc(backend=backend, gait=walking, collision=CollisionModel.load(),
                      stones=stones, **flat)  # fmt: skip
         return RomPlanner(mpc, gait, refine=stones is None, steady=stones is None)
