@@ -186,6 +186,14 @@ class Backend:
         #: :class:`stlc.synth.mip_solvers.KeptModel`); and their number ("milps").
         self.timings: dict[str, float] = {}
 
+    def snapshot_taken(self) -> None:
+        """A snapshot was taken (:func:`stlc.sim.snapshot.capture`): the SCIP model kept in the
+        program goes, so that this backend's next solve builds it afresh as a restored copy's
+        does (a kept model may return another of equally optimal solutions), and an episode
+        resumed from the snapshot is the walked-in one bit for bit."""
+        if self.program is not None:
+            self.program.kept = KeptModel()
+
     def solve(
         self,
         x: np.ndarray,

@@ -119,7 +119,9 @@ def _left_out(value: Any, resources: tuple[type, ...]) -> bool:
 def capture(obj: Any, seen: set[int] | None = None) -> _Object:
     """The state of ``obj``: its attributes deep-copied except those :func:`_left_out`,
     mutable stlc objects captured recursively (each object once: ``seen`` holds those already
-    taken)."""
+    taken). An object with a ``snapshot_taken()`` method is told once it is captured: it drops
+    the caches a restored copy rebuilds differently, so that it continues as the copy will
+    (:meth:`stlc.loco.mpc_mip.Backend.snapshot_taken`)."""
     seen = set() if seen is None else seen
     seen.add(id(obj))
     resources = _resource_types()
@@ -135,6 +137,9 @@ def capture(obj: Any, seen: set[int] | None = None) -> _Object:
                                   if id(v) not in seen})  # fmt: skip
         else:
             out[name] = copy.deepcopy(value)
+    taken = getattr(obj, "snapshot_taken", None)
+    if callable(taken):  # it drops what a restored copy cannot have (the MIP's solver model)
+        taken()
     return out
 
 

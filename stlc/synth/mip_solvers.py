@@ -302,7 +302,10 @@ class KeptModel:
     integer columns), a re-solve writes only the coefficients, right-hand sides, costs and
     bounds that changed into the kept SCIP model and into the HiGHS LP that completes its MIP
     starts, instead of building both again (an MPS round trip). A form of another structure
-    is built afresh and kept in its place; problems with cones are never kept."""
+    is built afresh and kept in its place; problems with cones are never kept. The optimum is
+    the fresh model's (to the gap), but of several equally good solutions a kept model may
+    return another one than a fresh build: whatever must replay bit for bit (a snapshot's
+    restored planner) starts both from a fresh model."""
 
     def __init__(self) -> None:
         self._form: _Standard | None = None
