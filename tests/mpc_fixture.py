@@ -11,7 +11,9 @@ Two records, made once from a known-good tree and committed under ``tests/fixtur
   :data:`GRID` (24 pushes) for ALIP and the smooth STL-MPC, in the grid table's old columns
   without the solve-time column.
 
-``tests/test_mpc_equivalence.py`` compares the current code with both. Regenerate (only when a
+``tests/test_mpc_equivalence.py`` compares the current code with both. The MPCs run without
+``keep`` (a re-solve's plan always used, as when the records were made): the records check the
+backends' solves, and ``keep`` is tested apart (tests/test_loco_mpc.py). Regenerate (only when a
 behaviour change is intended, and say so in the commit)::
 
     python tests/mpc_fixture.py            # both records
@@ -113,11 +115,12 @@ def planner(backend: str, kind: str) -> Any:
     from stlc.loco.stones import Stones
 
     if kind == "stones":
-        return StlMpc(backend=backend, stones=Stones.scenario(seed=2, n=6, start=(0.0, 0.15)))
+        return StlMpc(backend=backend, stones=Stones.scenario(seed=2, n=6, start=(0.0, 0.15)),
+                      keep=False)  # fmt: skip
     if kind == "collision":
         return StlMpc(backend=backend, collision=CollisionModel.load().casadi("left"),
-                      collision_form="exact")
-    return StlMpc(backend=backend)
+                      collision_form="exact", keep=False)  # fmt: skip
+    return StlMpc(backend=backend, keep=False)
 
 
 def solve_case(mpc: Any, case: Case) -> tuple[Any, Any]:
@@ -156,7 +159,7 @@ def grid_rows(planner_name: str) -> list[dict[str, str]]:
     from stlc.loco.mpc import StlMpc
     from stlc.loco.romsim import simulate
 
-    planner = RomAlipPlanner() if planner_name == "alip" else StlMpc(backend="smooth")
+    planner = RomAlipPlanner() if planner_name == "alip" else StlMpc(backend="smooth", keep=False)
 
     def num(v: float | None) -> str:
         return "" if v is None else f"{v:.4f}"

@@ -224,10 +224,9 @@ def _stl_mpc(backend: str) -> Callable[[GaitParams, tuple[float, float]], RomPla
         from stlc.loco.mpc import StlMpc
 
         walking = dataclasses.replace(gait, v_nom=v[0]) if v[0] > 0 else gait
-        flat = ({"k": SIM_SHARPNESS, "sensitivity": True, "sticky": True, "keep": False}
-                if stones is None else {"keep": False})  # fmt: skip
+        flat = {"k": SIM_SHARPNESS, "sensitivity": True, "sticky": True} if stones is None else {}
         mpc = StlMpc(backend=backend, gait=walking, collision=CollisionModel.load(),
-                     stones=stones, **flat)  # fmt: skip
+                     stones=stones, keep=False, **flat)  # fmt: skip
         return RomPlanner(mpc, gait, refine=stones is None, steady=stones is None)
 
     return make
