@@ -26,7 +26,9 @@ the collision MLPs, bound formulas); attributes holding other mutable ``stlc`` o
 STL-MPC inside ``RomPlanner``, its backends) are captured the same way, recursively, so an
 attribute a planner gains later is saved without a change here. The one special case: the
 STL-MPC builds one backend problem per (spec, stance leg) on first use (``StlMpc._backends``),
-so a restore builds those the snapshot had before setting their multipliers (:data:`_BUILDERS`).
+so a restore builds those the snapshot had before setting their multipliers (:data:`_BUILDERS`);
+and an object with a ``snapshot_taken()`` method is told it was captured (the MIP backends then
+drop the SCIP model they keep between re-solves, which a restored copy builds afresh).
 
 Snapshots are cached on disk (:func:`load_or_build`) under a key of the controller, the speed,
 every other setting of :class:`~stlc.sim.episode.EpisodeConfig` but the push itself, and the
