@@ -131,6 +131,8 @@ def main() -> None:
     args = ap.parse_args()
     if any(not (L >= 0) for L in args.latency):
         ap.error(f"--latency must be times >= 0 s, got {args.latency}")
+    if args.random < 0 or args.workers < 1:
+        ap.error(f"--random must be >= 0 and --workers >= 1, got {args.random}, {args.workers}")
     pushes = ([str(p) for p in random_pushes(args.random, args.seed)] if args.random else
               [str(p) for p in PushGrid(PAPER_GRID.forces, PAPER_GRID.directions,
                                         tuple(args.phases)).cases()])  # fmt: skip
