@@ -362,9 +362,9 @@ def test_a_start_of_the_integers_is_completed_by_the_lp_over_the_rest():
     # the LP's continuous part is the best one for those picks: y = z - 0.5 where z = 1
     # (|y| = 0.5), y = 0 where z = 0; the objective (minimised: -value + cost) says so
     assert float(form.c @ x) == pytest.approx(-(4 + 5 + 7) + 0.1 * 3 * 0.5, abs=1e-7)
-    # an infeasible pick (weight 25) is handed over as given
+    # an infeasible pick (weight 25) has no completion: no start is handed over
     heavy = _start_columns(data, {z: np.ones(6)})
-    assert _completed(form, heavy, _highs_model(form, False))[0].size == heavy[0].size
+    assert _completed(form, heavy, _highs_model(form, False))[0].size == 0
 
 
 def test_scip_meta_settings_keep_the_optimum_and_a_bad_one_is_an_error():
@@ -441,6 +441,34 @@ def test_a_kept_scip_model_solves_each_parameter_value_as_a_fresh_one(seed):
     other = cp.Problem(cp.Minimize(cp.sum(z)), [cp.sum(z) >= 2])
     assert run(other, "SCIP", keep=keep).status == "optimal" and other.value == pytest.approx(2)
     assert keep.builds == 2
+
+
+def test_partial_starts_on_a_kept_model_and_a_start_with_no_feasible_completion():
+    """SCIP keeps partial MIP starts across solves and refuses an eleventh: a kept model that
+    took one is built afresh for the next solve, so a dozen re-solves with a start that
+    misses an integer all reach the fresh optimum; a start whose integers admit no feasible
+    completion leaves the optimum as it is."""
+    from stlc.synth.mip_solvers import KeptModel
+
+    a, z, y = cp.Variable(boolean=True), cp.Variable(2, boolean=True), cp.Variable(2)
+    q = cp.Parameter(2)
+
+    def problem(q):
+        return cp.Problem(cp.Minimize(a + cp.sum(z) + cp.norm1(y)),
+                          [y >= q - 2 * cp.hstack([a, z[0]]), y <= 1, a + cp.sum(z) >= 1])  # fmt: skip
+
+    kept_problem, keep = problem(q), KeptModel()
+    for i in range(12):
+        q.value = np.array([0.1 * i, 3.0 - 0.2 * i])
+        out = run(kept_problem, "SCIP", keep=keep, start={z: np.ones(2)})  # a left out
+        fresh = problem(q.value)
+        assert out.status == run(fresh, "SCIP").status == "optimal", out.message
+        assert kept_problem.value == pytest.approx(fresh.value, abs=1e-7)
+    assert keep.builds == 12
+    q.value = np.array([0.5, 2.5])  # z[0] = 0 leaves y[1] >= 2.5 > 1: no completion
+    out = run(kept_problem, "SCIP", keep=keep, start={a: 1.0, z: np.zeros(2)})
+    assert out.status == "optimal" and out.info["start_given"]
+    assert kept_problem.value == pytest.approx(2.0)  # z[0] = 1, y = (0.5, 0.5)
 
 
 def test_a_kept_model_that_fails_to_update_is_built_afresh():

@@ -216,8 +216,10 @@ def _completed(form: _Standard, start: tuple, h: Any) -> tuple:
     with the integers fixed fills them in, solved on ``h``, the HiGHS instance of ``form``
     (:func:`_highs_model`, changed here: its integers become fixed continuous columns). SCIP
     would complete it with a sub-MIP (its ``completesol`` heuristic: 110 of 147 ms of a MIP MPC
-    MILP, docs/locomotion-mpc.md); the LP takes ~15 ms. The start as given when it is complete,
-    misses an integer or its LP has no optimum (the solver then completes or rejects it)."""
+    MILP, docs/locomotion-mpc.md); the LP takes ~15 ms. The start as given when it is complete
+    or misses an integer (the solver then completes or rejects it); no start (empty) when its
+    LP has no optimum: no completion of those integers is feasible, and SCIP's sub-MIP would
+    only prove that again."""
     cols, vals = start
     n = form.c.size
     given = np.full(n, np.nan)
@@ -235,7 +237,7 @@ def _completed(form: _Standard, start: tuple, h: Any) -> tuple:
     with _quiet(True):
         h.run()
     if h.getModelStatus() != hp.HighsModelStatus.kOptimal:
-        return start
+        return cols[:0], vals[:0]
     return np.arange(n, dtype=np.int32), np.array(h.getSolution().col_value)
 
 
@@ -333,6 +335,11 @@ class KeptModel:
         self._parts, self._form = (parts if keepable else None), form
         return parts[0], parts[1], parts[2]
 
+    def forget(self) -> None:
+        """Build the next solve's model afresh (this one holds a partial MIP start, which
+        SCIP keeps for later solves)."""
+        self._form = self._parts = None
+
     def _same(self, form: _Standard) -> bool:
         old = self._form
         return (old is not None and old.A.shape == form.A.shape and old.n_eq == form.n_eq
@@ -404,6 +411,8 @@ def _scip_solve(
             model.setSolVal(sol, xs[j], float(v))
         if cols.size < n:
             model.addSol(sol)
+            if keep is not None:  # SCIP keeps partial solutions across solves (at most 10)
+                keep.forget()
         else:
             model.addSol(sol, free=True)
     model.optimizeNogil()  # other threads run meanwhile (Ctrl-C: stlc.commands.solving)
