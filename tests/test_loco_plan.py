@@ -71,3 +71,25 @@ def test_plan_validation():
     with pytest.raises(DataError, match="elapsed"):
         RomAlipPlanner(GAIT).solve(NOM.state(Stance.LEFT, 0.0), Stance.LEFT, GAIT.T_nom)
     assert p.ok and p.rho is None and p.planner == "alip"
+
+
+def test_signals_and_robustness_are_computed_once_per_plan_and_anew_after_replace():
+    """A plan's signals and its robustness of a spec are memoised: the same values as the
+    monitor on freshly computed signals, a caller's changes to the returned dict do not reach
+    the memo, and a replaced plan (other knots) is evaluated afresh."""
+    import dataclasses
+
+    from stlc.loco.riemannian import RiemannianBox
+    from stlc.loco.specs import bind_spec
+
+    p = _plan(elapsed=0.05)
+    phi = bind_spec("mpc", GAIT, RiemannianBox.of(GAIT), p.n_segments - 1)
+    fresh = p.grid.signals(p.x.reshape(-1, 9), p.u.reshape(-1, 3), p.stance, p.origin)
+    assert p.robustness(phi) == float(phi.robustness(fresh))
+    p.signals()["p_com_x"] = np.zeros(1)  # a caller's own copy
+    np.testing.assert_array_equal(p.signals()["p_com_x"], fresh["p_com_x"])
+    moved = p.x.copy()
+    moved[1:, :, 1] += 0.2  # the CoM 20 cm to the left from the first touchdown on
+    q = dataclasses.replace(p, x=moved)
+    q_fresh = q.grid.signals(moved.reshape(-1, 9), q.u.reshape(-1, 3), q.stance, q.origin)
+    assert q.robustness(phi) == float(phi.robustness(q_fresh)) != p.robustness(phi)

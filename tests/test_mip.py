@@ -493,3 +493,29 @@ def test_a_kept_model_that_fails_to_update_is_built_afresh():
                        [y >= np.array([3.0, -1.0]) - 2 * z[:2], cp.sum(z) >= 1])
     assert run(fresh, "SCIP").status == out.status == "optimal"
     assert problem.value == pytest.approx(fresh.value, abs=1e-7) and keep.builds == 2
+
+
+def test_assign_sets_parameters_as_their_value_setter_does_and_checks_the_shape():
+    """``assign`` gives the problem data of ``Parameter.value = `` (no projection: plain
+    parameters only); a wrong shape or a parameter with attributes is a clear error."""
+    from stlc.synth.mip_solvers import assign
+
+    y = cp.Variable(3)
+    P, q, s = cp.Parameter((2, 3)), cp.Parameter(2), cp.Parameter()
+    problem = cp.Problem(cp.Minimize(s * cp.sum(y)), [P @ y <= q, y >= -1])
+    rng = np.random.default_rng(7)
+    values = {P: rng.normal(size=(2, 3)), q: rng.normal(size=2), s: 0.5}
+    for p, v in values.items():
+        p.value = v
+    by_setter = problem.get_problem_data("SCIP")[0]
+    for p in values:
+        p.value = np.zeros(p.shape)
+    assign(values)
+    by_assign = problem.get_problem_data("SCIP")[0]
+    for key in ("c", "b"):
+        np.testing.assert_array_equal(by_assign[key], by_setter[key])
+    assert (by_assign["A"] != by_setter["A"]).nnz == 0
+    with pytest.raises(ValueError, match="shape"):
+        assign({q: np.zeros(3)})
+    with pytest.raises(ValueError, match="attributes"):
+        assign({cp.Parameter(nonneg=True): 1.0})

@@ -177,7 +177,7 @@ def plan_lines(plan: LocoPlan) -> list[str]:
 def _with_check(plan: LocoPlan, phi: Any) -> LocoPlan:
     import dataclasses
 
-    return dataclasses.replace(plan, rho_check=float(phi.robustness(plan.signals())),
+    return dataclasses.replace(plan, rho_check=plan.robustness(phi),
                                spec=phi.name)  # fmt: skip
 
 

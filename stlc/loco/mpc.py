@@ -289,7 +289,7 @@ class StlMpc:
         the first) on ``plan``."""
         if formula is None:
             formula = self.formulas.get(plan.spec, self.formula)
-        return float(formula.robustness(plan.signals()))
+        return plan.robustness(formula)
 
     def legs(self, stance: Stance) -> tuple[Stance, ...]:
         """Stance leg of each segment when segment 0 is ``stance``."""

@@ -74,7 +74,7 @@ from stlc.loco.rom import N_INPUT, N_STATE, Y_NAMES, discrete_matrices, mirror, 
 from stlc.loco.transcription import CollisionLinearisation
 from stlc.loco.warm_start import retime
 from stlc.synth.mip import AUTO
-from stlc.synth.mip_solvers import SOLVERS, KeptModel, run
+from stlc.synth.mip_solvers import SOLVERS, KeptModel, assign, run
 
 #: Offsets (s) of the T^0 candidates around the warm start's T^0; () solves one MILP.
 #: Measured (docs/locomotion-mpc.md): the nominal timing alone for push recovery; on stepping
@@ -576,9 +576,9 @@ class Program:
         """The parameter values of one MILP: durations ``T``, and with a ``floor`` the
         objective must reach it (the program must have been built for a search)."""
         b = self.backend
+        values: dict[cp.Parameter, Any] = {self.x0: x}
         if self.floor is not None:
-            self.floor.value = -FREE if floor is None else max(floor, -FREE)
-        self.x0.value = x
+            values[self.floor] = -FREE if floor is None else max(floor, -FREE)
         box = np.broadcast_to(self.span, ref.shape)
         lo, hi = -box, box
         if trust is not None:  # the linearisation's trust region around the warm start
@@ -587,19 +587,18 @@ class Program:
             lo, hi = np.maximum(lo, ref - tr), np.minimum(hi, ref + tr)
         lo, hi = lo.copy(), hi.copy()
         lo[0], hi[0] = np.minimum(lo[0], x), np.maximum(hi[0], x)  # knot 0 is x
-        self.lo.value, self.hi.value = lo, hi
+        values[self.lo], values[self.hi] = lo, hi
         for j, Tj in enumerate(T):
-            self.A[j].value, self.B[j].value = discrete_matrices(float(Tj), b.gait)
+            values[self.A[j]], values[self.B[j]] = discrete_matrices(float(Tj), b.gait)
         pinned = np.array(b.knots.pinned)
-        self.h0.value = np.asarray(b.knots.swing_height(0, pinned, elapsed, float(T[0]), b.gait),
-                                   dtype=float)  # fmt: skip
+        values[self.h0] = b.knots.swing_height(0, pinned, elapsed, float(T[0]), b.gait)
         if self.collision is not None:
-            values, jac, xbar = self.collision(ref.reshape(b.S, b.K + 1, N_STATE))
-            self.J.value = jac.reshape(-1, N_STATE)
-            rhs = b.problem.eps - values + np.einsum("nij,nj->ni", jac, xbar)
-            self.c.value = rhs.reshape(-1)
+            g, jac, xbar = self.collision(ref.reshape(b.S, b.K + 1, N_STATE))
+            values[self.J] = jac.reshape(-1, N_STATE)
+            values[self.c] = (b.problem.eps - g + np.einsum("nij,nj->ni", jac, xbar)).reshape(-1)
         for lin, (a, c) in zip(b.lins, self.tangents, strict=True):
-            a.value, c.value = self._tangent(lin, at)
+            values[a], values[c] = self._tangent(lin, at)
+        assign(values)
 
     def start(self, plan: LocoPlan) -> dict:
         """A plan as a MIP start: its knots, inputs and the encoding's values there (with the

@@ -61,7 +61,7 @@ class MpcProblem:
 
     def check(self, plan: LocoPlan) -> float:
         """The exact monitor's robustness of the spec on a plan."""
-        return float(self.formula.robustness(plan.signals()))
+        return plan.robustness(self.formula)
 
 
 @dataclass

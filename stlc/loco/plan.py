@@ -15,13 +15,16 @@ the STL-MPC return the same type; the optimiser's fields stay None for ALIP.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
 from stlc.errors import DataError
 from stlc.loco.rom import N_INPUT, N_STATE, Y_NAMES, Stance
 from stlc.loco.transcription import Knots
+
+if TYPE_CHECKING:
+    from stlc.formula import Formula
 
 #: The state components a plan's :attr:`~LocoPlan.sensitivity` is taken with respect to: the
 #: CoM's horizontal position and velocity (p_com_x, p_com_y, v_com_x, v_com_y).
@@ -65,6 +68,9 @@ class LocoPlan:
     to the CoM part :data:`SENSITIVE` of the state it was planned from, when the optimiser
     gives one (the smooth MPC): :meth:`moved` is the plan from a nearby state, to first
     order."""
+    _memo: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+    """:meth:`signals` and :meth:`robustness`, computed once (a plan's arrays are never
+    written after it is made; :func:`dataclasses.replace` starts a new memo)."""
 
     def __post_init__(self) -> None:
         x, u, T, o = (np.asarray(a, dtype=float) for a in (self.x, self.u, self.T, self.origin))
@@ -146,8 +152,19 @@ class LocoPlan:
         """The signals of ``specs/loco.stl`` and ``specs/stones.stl`` on the rows of :meth:`y`
         (:meth:`stlc.loco.transcription.Knots.signals`): its 12 columns (Y_NAMES), ``side``
         and ``foot_x``, ``foot_y`` (from :attr:`origin` and the planned touchdowns)."""
-        x, u = self.x.reshape(-1, N_STATE), self.u.reshape(-1, N_INPUT)
-        return self.grid.signals(x, u, self.stance, self.origin)
+        signals = self._memo.get("signals")
+        if signals is None:
+            x, u = self.x.reshape(-1, N_STATE), self.u.reshape(-1, N_INPUT)
+            signals = self._memo["signals"] = self.grid.signals(x, u, self.stance, self.origin)
+        return dict(signals)
+
+    def robustness(self, formula: Formula) -> float:
+        """The exact monitor's robustness of a bound spec on :meth:`signals`."""
+        memo = self._memo.setdefault("robustness", {})
+        hit = memo.get(id(formula))
+        if hit is None or hit[0] is not formula:
+            hit = memo[id(formula)] = (formula, float(formula.robustness(self.signals())))
+        return hit[1]
 
     def com_path(self) -> np.ndarray:
         """(S*K + 1, 3) CoM positions in segment 0's stance frame (for plots)."""

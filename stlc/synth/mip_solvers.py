@@ -353,15 +353,17 @@ class KeptModel:
         model, h, xs, rows, row_of = self._parts
         model.freeTransform()
         A = form.A
-        for k in np.flatnonzero(old.A.data != A.data):
-            i, j, v = int(row_of[k]), int(A.indices[k]), float(A.data[k])
+        k = np.flatnonzero(old.A.data != A.data)
+        for i, j, v in zip(row_of[k].tolist(), A.indices[k].tolist(), A.data[k].tolist(),
+                           strict=True):  # fmt: skip
             model.chgCoefLinear(rows[i], xs[j], v)
             h.changeCoeff(i, j, v)
         changed = np.flatnonzero(old.b != form.b)
-        for i in changed:
-            v, row = float(form.b[i]), rows[i]
+        for i, v, was in zip(changed.tolist(), form.b[changed].tolist(), old.b[changed].tolist(),
+                             strict=True):  # fmt: skip
+            row = rows[i]
             if i < form.n_eq:  # lhs = rhs = v, in the order that keeps lhs <= rhs
-                first, second = ((model.chgRhs, model.chgLhs) if v >= old.b[i]
+                first, second = ((model.chgRhs, model.chgLhs) if v >= was
                                  else (model.chgLhs, model.chgRhs))  # fmt: skip
                 first(row, v)
                 second(row, v)
@@ -473,6 +475,18 @@ def _options(solver: str, time_limit: float | None, extra: dict[str, Any]) -> di
             opts["limits/time"] = float(time_limit)
     opts.update(extra)
     return opts
+
+
+def assign(values: Mapping[cp.Parameter, Any]) -> None:
+    """Set the values of cvxpy Parameters for a re-solve: each value's shape checked, without
+    cvxpy's projection of it onto the parameter's attributes (``Parameter.value = ``: ~0.1 ms
+    a parameter, ~3 ms of a MIP MPC re-solve's ~30), so only for parameters that have none."""
+    for param, value in values.items():
+        v = np.asarray(value, dtype=float)
+        if v.shape != param.shape or any(param.attributes.values()):
+            raise ValueError(f"assign: {param.name()} takes a value of shape {param.shape} "
+                             f"and no attributes, got {v.shape}")  # fmt: skip
+        param.save_value(v)
 
 
 def run(
