@@ -3,8 +3,8 @@ the legs), the six self-collision distances along the executed trajectory (the M
 constraint (7) against MuJoCo's ``mj_geomDistance``, the epsilon line) and the pushed and
 unpushed CoM paths and footholds from above; optionally the pushed episode as a video.
 
-    PYTHONPATH=. python bench/sim_crossed.py --controller rom-smooth-mpc --push 80@90:0.5 \\
-        --latency 0.03 --out docs/figures/sim_crossed.png [--video out/crossed.mp4]
+    PYTHONPATH=. python bench/sim_crossed.py --controller rom-smooth-mpc --push 200@60:0.5 \\
+        --latency 0.07 --out docs/figures/sim_crossed_mpc.png [--video out/crossed.mp4]
 
 Prints the episode's verdict, the MLPs' largest error against MuJoCo and the smallest distance.
 """
@@ -29,9 +29,9 @@ EPS = 0.03  # the threshold of constraint (7) (m)
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--controller", default="rom-smooth-mpc")
-    ap.add_argument("--push", type=parsed_by(Push.parse), default=Push.parse("80@90:0.5"))
+    ap.add_argument("--push", type=parsed_by(Push.parse), default=Push.parse("200@60:0.5"))
     ap.add_argument("--speed", type=float, default=0.3)
-    ap.add_argument("--latency", type=parsed_by(parse_latency), default=0.03)
+    ap.add_argument("--latency", type=parsed_by(parse_latency), default=0.07)
     ap.add_argument("--out", default="out/sim_crossed.png")
     ap.add_argument("--video", default=None, help="also write the pushed episode as MP4")
     args = ap.parse_args()
