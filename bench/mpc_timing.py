@@ -16,6 +16,10 @@ MILPs per re-solve.
 
     PYTHONPATH=. python bench/mpc_timing.py --out out/mpc_timing            # all, N = 1..6
     PYTHONPATH=. python bench/mpc_timing.py --backend smooth --N 2 6
+    PYTHONPATH=. python bench/mpc_timing.py --backend smooth --backend mip --N 2 --repeat 3
+
+The episodes run in turn (each push for every variant and N, then the next push), so that a
+change of the machine's speed during the run reaches every variant alike.
 """
 
 from __future__ import annotations
@@ -153,8 +157,11 @@ def main() -> None:
     ap.add_argument("--spec", nargs="+", metavar="NAME",
                     help="the MPC's specs in priority order (default: StlMpc's, "
                     "mpc_each then mpc; 'mpc' alone is the paper's phi_loco)")
+    ap.add_argument("--repeat", type=int, default=1, help="runs of the pushes (default 1)")
     ap.add_argument("--out", type=Path, default=Path("out/mpc_timing"), help="output directory")
     args = ap.parse_args()
+    if args.repeat < 1:
+        ap.error("--repeat must be at least 1")
     backends = args.backend or list(VARIANTS)
     pushes = [Push.parse(p) for p in (args.push or PUSHES)]
     args.out.mkdir(parents=True, exist_ok=True)
@@ -162,16 +169,20 @@ def main() -> None:
     csv_path = args.out / f"mpc_timing{tag}.csv"
     rows: list[dict] = []
     print(f"load average at start: {os.getloadavg()[0]:.2f} ({os.cpu_count()} cores)")
-    for backend in backends:
-        for N in args.N:
-            start = time.perf_counter()
-            mpc = StlMpc(N=N, spec=args.spec, **VARIANTS[backend])
-            for push in pushes:
+    mpcs = {(b, N): StlMpc(N=N, spec=args.spec, **VARIANTS[b]) for b in backends for N in args.N}
+    spent = dict.fromkeys(mpcs, 0.0)
+    # episode by episode in turn, so that a machine that speeds up or slows down during the
+    # run does so for every variant (the ratios are taken within one run)
+    for _ in range(args.repeat):
+        for push in pushes:
+            for (backend, N), mpc in mpcs.items():
+                start = time.perf_counter()
                 for r in time_episode(mpc, push):
                     rows.append({"backend": backend, "N": N, **r})
-            n = sum(r["backend"] == backend and r["N"] == N for r in rows)
-            print(f"{backend} N = {N}: {n} re-solves timed ({time.perf_counter() - start:.0f} s"
-                  " with the builds)", flush=True)  # fmt: skip
+                spent[(backend, N)] += time.perf_counter() - start
+    for (backend, N), seconds in spent.items():
+        n = sum(r["backend"] == backend and r["N"] == N for r in rows)
+        print(f"{backend} N = {N}: {n} re-solves timed ({seconds:.0f} s with the builds)")
     with csv_path.open("w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=FIELDS)
         writer.writeheader()

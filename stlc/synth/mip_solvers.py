@@ -331,8 +331,10 @@ class KeptModel:
             row_of = np.repeat(np.arange(form.A.shape[0]), np.diff(form.A.indptr))
             parts = (model, h, xs, rows, row_of)
             self.builds += 1
-        keepable = all(c is not None for c in parts[3])  # SCIP named every row as HiGHS did
-        self._parts, self._form = (parts if keepable else None), form
+            if any(c is None for c in rows):  # SCIP did not name every row as HiGHS did
+                self._parts = self._form = None
+                return model, h, xs
+        self._parts, self._form = parts, form
         return parts[0], parts[1], parts[2]
 
     def forget(self) -> None:
