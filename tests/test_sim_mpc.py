@@ -32,11 +32,11 @@ def test_the_stl_mpc_walks_on_stones_in_mujoco():
     monitor's on_stones and by each foothold's own margin."""
     from stlc.sim.report import stones_rho
 
-    r = run_episode(EpisodeConfig(controller="rom-smooth-mpc", duration=3.0, speed=0.3,
+    r = run_episode(EpisodeConfig(controller="rom-smooth-mpc", duration=6.0, speed=0.3,
                                   latency=0.03, stones=0))  # fmt: skip
     assert r.outcome.kind == "ok", r.outcome.reason
     feet = np.array([s.foothold[:2] for s in r.steps])
-    assert len(feet) >= 6 and np.all(r.config.stone_field().margin(feet) > 0)
+    assert len(feet) >= 14 and np.all(r.config.stone_field().margin(feet) > 0)
     assert stones_rho(r) > 0
 
 
