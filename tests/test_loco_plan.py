@@ -93,3 +93,9 @@ def test_signals_and_robustness_are_computed_once_per_plan_and_anew_after_replac
     q = dataclasses.replace(p, x=moved)
     q_fresh = q.grid.signals(moved.reshape(-1, 9), q.u.reshape(-1, 3), q.stance, q.origin)
     assert q.robustness(phi) == float(phi.robustness(q_fresh)) != p.robustness(phi)
+    import copy
+    import pickle
+
+    for twin in (copy.deepcopy(p), pickle.loads(pickle.dumps(p))):  # the memo is not carried
+        assert twin._memo == {} and twin.robustness(phi) == p.robustness(phi)
+        np.testing.assert_array_equal(twin.x, p.x)

@@ -70,7 +70,11 @@ class LocoPlan:
     order."""
     _memo: dict = field(default_factory=dict, init=False, repr=False, compare=False)
     """:meth:`signals` and :meth:`robustness`, computed once (a plan's arrays are never
-    written after it is made; :func:`dataclasses.replace` starts a new memo)."""
+    written after it is made; :func:`dataclasses.replace`, a copy and a pickle start a new
+    memo: it holds the specs, whose monitors do not pickle)."""
+
+    def __getstate__(self) -> dict:
+        return {**self.__dict__, "_memo": {}}
 
     def __post_init__(self) -> None:
         x, u, T, o = (np.asarray(a, dtype=float) for a in (self.x, self.u, self.T, self.origin))

@@ -73,9 +73,9 @@ class RomPlanner:
     more than :data:`STEADY_MOVE` ends the steady walk until the :data:`STEADY_AFTER`-th
     touchdown after it: re-plans then start from the reference, at once after a touchdown, as
     before (the s = 0.5 row at 70 ms: 25 of 108 recovered against 26 before).
-    ``steady=False`` re-plans that way always (the stones walk did until it was measured
-    again on another machine: with the steady walk seed 0's 6 s walk keeps every foothold on its
-    stone there, without it four leave theirs; docs/sim-mpc.md).
+    ``steady=False`` re-plans that way always (measured on stones, docs/sim-mpc.md: with the
+    steady walk seed 0's 6 s walk keeps every foothold on its stone, without it four leave
+    theirs).
 
     Between plans, :meth:`refine` moves the plan in use to the state measured now by the
     plan's own first-order sensitivity (:func:`stlc.loco.warm_start.refined`, when the planner
