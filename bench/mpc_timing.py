@@ -41,8 +41,8 @@ VARIANTS: dict[str, dict] = {
     "smooth": {"backend": "smooth"},
     # the smooth robustness's sharpness of the MuJoCo MPC (stlc.sim.planners.SIM_SHARPNESS)
     "smooth-k5": {"backend": "smooth", "k": 5.0},
-    # and its sticky spec chain (stlc.sim.planners._stl_mpc)
-    "smooth-k5-sticky": {"backend": "smooth", "k": 5.0, "sticky": True},
+    # and its sticky spec chain, without keep: the MuJoCo MPC (stlc.sim.planners._stl_mpc)
+    "smooth-k5-sticky": {"backend": "smooth", "k": 5.0, "sticky": True, "keep": False},
     "mip": {"backend": "mip", "options": {"timing": "fixed"}},
     "mip-search": {"backend": "mip", "options": {"timing": "search"}},
 }
