@@ -74,7 +74,7 @@ class RomPlanner:
     touchdown after it: re-plans then start from the reference, at once after a touchdown, as
     before (the s = 0.5 row at 70 ms: 25 of 108 recovered against 26 before).
     ``steady=False`` re-plans that way always (measured on stones, docs/sim-mpc.md: with the
-    steady walk seed 0's 6 s walk keeps every foothold on its stone, without it four leave
+    steady walk seed 0's 6 s walk keeps every foothold on its stone, without it three leave
     theirs).
 
     Between plans, :meth:`refine` moves the plan in use to the state measured now by the
