@@ -216,9 +216,8 @@ def _stl_mpc(backend: str) -> Callable[[GaitParams, tuple[float, float]], RomPla
     weaker spec does not solve the stronger one again at every re-plan, which doubled the
     solve times where they matter most; docs/sim-mpc.md), and without ``keep`` (on the robot
     at 70 ms it recovers no more pushes, and the 20 s walk's steps spread by 2.3 cm with it);
-    its nominal gait (the Riemannian
-    region's centre) walks at the commanded forward speed; ``stones`` (world frame) switch it
-    to the stones specs (StlMpc's defaults otherwise)."""
+    its nominal gait (the Riemannian region's centre) walks at the commanded forward speed;
+    ``stones`` (world frame) switch it to the stones specs (StlMpc's defaults otherwise)."""
 
     def make(gait: GaitParams, v: tuple[float, float], stones: Any = None) -> RomPlanner:
         from stlc.loco.collision import CollisionModel
