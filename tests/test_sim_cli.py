@@ -94,6 +94,8 @@ def test_more_bad_input(tmp_path, capsys):
     assert "got an empty string" in capsys.readouterr().err
     assert main(["sim", "--sweep", "--video", "x.mp4", "--out", str(tmp_path)]) == 2
     assert "--video: one episode only" in capsys.readouterr().err
+    assert main(["sim", "--stone-layout", "lattice", "--out", str(tmp_path)]) == 2
+    assert "--stone-layout is the layout of --stones" in capsys.readouterr().err
     # an episode that cannot start (no initial pose for 5 m/s) is a verdict with its files
     out = tmp_path / "fast"
     assert main(["sim", "--speed", "-5", "--duration", "0.1", "--out", str(out)]) == 1

@@ -4,6 +4,7 @@ collision MLPs on, at a fixed planning latency."""
 import numpy as np
 import pytest
 
+from stlc.errors import DataError
 from stlc.sim.episode import EpisodeConfig, run_episode
 
 
@@ -40,8 +41,28 @@ def test_the_stl_mpc_walks_on_stones_in_mujoco():
     assert stones_rho(r) > 0
 
 
+@pytest.mark.slow
+def test_a_push_on_stones_is_recovered_with_crossed_legs():
+    """Fig. 7b in MuJoCo (`stlc sim --stones 2 --stone-layout lattice --push 240@60:0.5`):
+    pushed toward its left in left stance, the robot puts its right foot down to the left of
+    the left one, walks on to the end and keeps every foothold on a stone (each foothold's own
+    margin, not the verdict's)."""
+    from stlc.loco.push import Push
+    from stlc.loco.rom import Stance
+
+    r = run_episode(EpisodeConfig(controller="rom-smooth-mpc", duration=6.0, speed=0.3,
+                                  stones=2, stone_layout="lattice", latency=0.03,
+                                  push=Push.parse("240@60:0.5"), push_after=2.0,
+                                  stop_when_decided=True))  # fmt: skip
+    assert r.outcome.kind == "recovered", r.outcome.reason
+    feet = np.array([s.foothold[:2] for s in r.steps])
+    assert len(feet) >= 14 and np.all(r.config.stone_field().margin(feet) > 0)
+    pushed, caught = r.steps[r.push_step], r.steps[r.push_step + 1]
+    assert pushed.stance is Stance.LEFT and caught.stance is Stance.RIGHT
+    assert caught.foothold[1] > pushed.foothold[1] + 0.05  # the right foot 5+ cm to the left
+
+
 def test_stones_settings():
-    from stlc.errors import DataError
     from stlc.loco.stones import Stones
     from stlc.sweep.mujoco import specs
 
@@ -59,6 +80,60 @@ def test_stones_settings():
             EpisodeConfig(speed=0.3, **bad)
     with pytest.raises(DataError, match="flat ground"):
         specs(cfg, [])
+
+
+def test_a_lattice_has_a_stone_under_every_nominal_foothold_and_neighbours_beside_it():
+    """Stones.lattice: with up to 2 cm of offset and 0.3 rad of turn, a nominal foothold lies
+    at most 2.9 cm (|dx| + |dy|) from its stone's centre along either of its axes, inside the
+    4.5 x 5 cm half-sizes; the stance foot's stone is first and unmoved; a point half a step
+    width beside a foothold is on another stone, and the gap between two columns on none."""
+    from stlc.loco.rom import GaitParams, NominalGait
+    from stlc.loco.stones import Stones
+
+    g = GaitParams()
+    L, W = NominalGait.of(g).step_length, g.step_width
+    field = Stones.lattice(seed=5, n=10, columns=7)
+    assert len(field) == 11 * 7 and field.x[0] == field.y[0] == field.yaw[0] == 0.0
+    j = np.arange(11)
+    feet = np.stack([j * L, np.where(j % 2 == 1, W, 0.0)], axis=1)  # right foot first
+    assert np.all(field.margin(feet) > 1 - 0.029 / 0.045)
+    beside = feet + np.array([0.0, W / 2])
+    assert np.all(field.margin(beside) > 1 - 0.029 / 0.045)
+    flat = Stones.lattice(seed=5, n=10, offset=0.0, yaw=0.0)
+    assert np.all(flat.margin(feet + np.array([0.0, W / 4])) < 0)  # 7.5 cm across: between columns
+    with pytest.raises(DataError, match="columns"):
+        Stones.lattice(seed=0, columns=0)
+
+
+def test_a_pushed_episode_on_stones_is_judged_by_its_footholds():
+    """The stones verdict (EpisodeConfig.stones): a foothold on no stone ends the episode as
+    off-stone at once; otherwise it is recovered only at its end, and only with the pushed
+    step and recovery_steps + 2 steps after it; unpushed stones walks get no verdict."""
+    from stlc.loco.push import Push
+    from stlc.loco.rom import GaitParams, Stance
+    from stlc.sim.episode import StepRecord, _Steps
+
+    cfg = EpisodeConfig(controller="rom-smooth-mpc", duration=6.0, speed=0.3, stones=2,
+                        stone_layout="lattice", push=Push.parse("240@60:0.5"), push_after=2.0,
+                        latency=0.03)  # fmt: skip
+    field = cfg.stone_field()
+    on = np.array([field.x[1], field.y[1], 0.0])
+    steps = _Steps(cfg, GaitParams(mass=33.0), np.zeros(3), 0.0)
+    for i in range(1, 9):
+        steps.records.append(StepRecord(i, Stance.LEFT, 0.4 * i, on))
+    assert steps.verdict(cfg, push_step=3, t=3.5) is None  # undecided before the end
+    assert steps.verdict(cfg, push_step=3, t=6.0, final=True).kind == "recovered"
+    assert steps.verdict(cfg, push_step=5, t=6.0, final=True).kind == "not-steady"  # 3 after
+    assert steps.verdict(cfg, push_step=None, t=6.0, final=True).kind == "not-steady"
+    gap = np.array([field.x[0] + 0.06, field.y[0] + 0.075, 0.0])  # between the stones
+    assert field.margin(gap[:2]) <= 0
+    steps.records.append(StepRecord(9, Stance.RIGHT, 3.6, gap))
+    outcome = steps.verdict(cfg, push_step=3, t=3.6)
+    assert outcome.kind == "off-stone" and "step 9" in outcome.reason
+    unpushed = EpisodeConfig(controller="rom-smooth-mpc", duration=6.0, speed=0.3, stones=2)
+    assert steps.verdict(unpushed, push_step=None, t=6.0, final=True) is None
+    with pytest.raises(DataError, match="stone layout"):
+        EpisodeConfig(controller="rom-smooth-mpc", speed=0.3, stones=0, stone_layout="grid")
 
 
 def _estimate(t, x, t_touchdown=0.0):

@@ -67,6 +67,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--stones", type=natural_int, metavar="SEED",
                    help="walk over seeded stepping stones (an STL-MPC controller; the paper's "
                         "Fig. 7a): every foothold must be on a stone")  # fmt: skip
+    p.add_argument("--stone-layout", choices=("path", "lattice"),
+                   help="--stones: one stone under each nominal foothold (path, the default, "
+                        "Fig. 7a) or a jittered grid of them around the path (lattice: room "
+                        "for wide and crossed recovery steps, Fig. 7b)")  # fmt: skip
     p.add_argument("--full", action="store_true",
                    help="a pushed episode: keep walking after the verdict, to --duration "
                         "(default: stop at the verdict, as sweeps do)")  # fmt: skip
@@ -118,10 +122,12 @@ def run(args: argparse.Namespace) -> int:
         if given:
             return _usage(f"{', '.join(given)} only apply to --sweep")
     else:
-        given = [f"--{n}" for n in ("video", "full", "stones") if getattr(args, n) not in
-                 (None, False)]  # fmt: skip
+        given = [f"--{n.replace('_', '-')}" for n in ("video", "full", "stones", "stone_layout")
+                 if getattr(args, n) not in (None, False)]  # fmt: skip
         if given:
             return _usage(f"{', '.join(given)}: one episode only, not a --sweep")
+    if args.stone_layout is not None and args.stones is None:
+        return _usage("--stone-layout is the layout of --stones SEED")
     if args.random is not None and (args.forces or args.directions or args.phases):
         return _usage("--random replaces the grid: give it or --forces/--directions/--phases")
     if args.seed is not None and args.random is None:
@@ -142,7 +148,8 @@ def run(args: argparse.Namespace) -> int:
     config = EpisodeConfig(
         controller=args.controller, duration=args.duration, speed=args.speed, push=push,
         push_after=args.push_after, recovery_steps=args.recovery_steps,
-        stop_when_decided=push is not None and not args.full, stones=args.stones, **latency,
+        stop_when_decided=push is not None and not args.full, stones=args.stones,
+        stone_layout=args.stone_layout or "path", **latency,
     )  # fmt: skip
     writable_dir(args.out)
     if args.sweep:

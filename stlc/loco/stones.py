@@ -4,7 +4,8 @@ A stone is a rectangle with centre (x, y), yaw and half-sizes (hx, hy) along its
 the world frame of the ROM loop (x forward, y left). :class:`Stones` holds a set of them, gives
 the parameters of ``specs/stones.stl`` and tests points independently of the monitor;
 :meth:`Stones.scenario` makes the seeded scenario of the paper's Fig. 7a: one stone per
-nominal foothold, with random offsets and yaw.
+nominal foothold, with random offsets and yaw; :meth:`Stones.lattice` a field of them on a
+jittered grid around the path, where a recovery may step wide or cross its legs (Fig. 7b).
 """
 
 from __future__ import annotations
@@ -111,6 +112,42 @@ class Stones:
         turn = rng.uniform(-yaw, yaw, n + 1)
         turn[0] = 0.0
         return cls(x + dx, y + dy, turn, np.full(n + 1, size[0]), np.full(n + 1, size[1]))
+
+    @classmethod
+    def lattice(
+        cls,
+        seed: int,
+        n: int = 18,
+        gait: GaitParams | None = None,
+        start: tuple[float, float] = (0.0, 0.0),
+        columns: int = 7,
+        size: tuple[float, float] = (0.045, 0.05),
+        offset: float = 0.02,
+        yaw: float = 0.3,
+    ) -> Stones:
+        """A field of ``n`` rows of ``columns`` stones after the right stance foot at ``start``
+        (world; the first stone, unmoved, is its own): rows one nominal step length apart,
+        columns half a step width apart and centred on the walk's path, so that every nominal
+        foothold has a stone and each has neighbours on both sides; every stone moved by up to
+        ``offset`` (m) per axis and turned by up to ``yaw`` (rad). The gaps between neighbours
+        (3 cm along, 5 cm across with the default sizes) are where no foot may land: a push
+        moves the footholds onto other stones, a wide or crossed step included (Fig. 7b)."""
+        if columns < 1 or n < 1:
+            raise DataError(f"Stones.lattice: need n, columns >= 1, got {n}, {columns}")
+        g = gait or GaitParams()
+        rng = np.random.default_rng(seed)
+        L, W = NominalGait.of(g).step_length, g.step_width
+        across = (np.arange(columns) - (columns - 1) / 2) * W / 2
+        x, y = np.meshgrid(start[0] + np.arange(n + 1) * L, start[1] + W / 2 + across,
+                           indexing="ij")  # fmt: skip
+        x, y = x.ravel(), y.ravel()
+        dx, dy = rng.uniform(-offset, offset, (2, x.size))
+        turn = rng.uniform(-yaw, yaw, x.size)
+        own = int(np.argmin(np.hypot(x - start[0], y - start[1])))
+        dx[own] = dy[own] = turn[own] = 0.0
+        order = np.r_[own, np.delete(np.arange(x.size), own)]
+        half = np.ones(x.size)
+        return cls((x + dx)[order], (y + dy)[order], turn[order], size[0] * half, size[1] * half)
 
     def mirrored(self) -> Stones:
         """The stones mirrored about the x axis (y -> -y, yaw -> -yaw): a :meth:`scenario` for a

@@ -22,6 +22,10 @@ Outcome of an episode (:class:`Outcome`), the first of these to happen:
   k + recovery_steps and of the step after it must lie inside the Riemannian region of the
   nominal gait (:mod:`stlc.loco.riemannian`): what phi_stable asks of the MPC's last step, and
   the recovery test of the ROM loop, applied to the measured robot.
+- ``off-stone`` (pushed episodes on stepping stones): a foothold on no stone. On stones there
+  is no steady gait to return to: a pushed episode there is ``recovered`` when it walks to its
+  end with every foothold on a stone (and at least ``recovery_steps`` + 2 steps after the
+  pushed one).
 
 Otherwise ``ok`` (walked the whole duration) or ``recovered``. A pushed episode stops as soon as
 the verdict is known when ``stop_when_decided`` is set (the push sweeps). The verdict is
@@ -68,8 +72,11 @@ from stlc.sim.wbc import WholeBodyController
 #: until the pushed left-stance step begins, then that step and four more.
 PUSH_VERDICT_TIME = 3.0
 
-#: Stepping stones of a ``stones`` episode (:meth:`EpisodeConfig.stone_field`).
+#: Rows of stepping stones of a ``stones`` episode (:meth:`EpisodeConfig.stone_field`).
 STONES = 18
+
+#: The stone layouts of :attr:`EpisodeConfig.stone_layout`.
+STONE_LAYOUTS = {"path": Stones.scenario, "lattice": Stones.lattice}
 
 @dataclass(frozen=True)
 class EpisodeConfig:
@@ -99,8 +106,12 @@ class EpisodeConfig:
     joint_tolerance: float = 0.02
     """How far (rad) a joint may sit beyond its range (MuJoCo's soft limit) before it counts."""
     stones: int | None = None
-    """Seed of stepping stones (:meth:`stlc.loco.stones.Stones.scenario`, mirrored for the
-    left first stance) for the STL-MPC's stones specs; None: flat ground, no stones."""
+    """Seed of stepping stones for the STL-MPC's stones specs; None: flat ground, no stones."""
+    stone_layout: str = "path"
+    """The stones of a seed (:data:`STONE_LAYOUTS`): ``"path"``, one under each nominal
+    foothold (:meth:`stlc.loco.stones.Stones.scenario`, Fig. 7a), or ``"lattice"``, a jittered
+    grid of them around the path (:meth:`~stlc.loco.stones.Stones.lattice`, Fig. 7b); both
+    mirrored for the left first stance."""
 
     def __post_init__(self) -> None:
         if self.controller not in PLANNERS:
@@ -128,6 +139,9 @@ class EpisodeConfig:
         if self.stones is not None and (self.stones < 0 or "mpc" not in self.controller):
             raise DataError(f"stones need an STL-MPC controller and a seed >= 0, got "
                             f"{self.controller!r} with seed {self.stones}")  # fmt: skip
+        if self.stone_layout not in STONE_LAYOUTS:
+            raise DataError(f"unknown stone layout {self.stone_layout!r}: expected one of "
+                            f"{', '.join(STONE_LAYOUTS)}")  # fmt: skip
         if isinstance(self.latency, str):
             parse_latency(self.latency)
         elif not (math.isfinite(self.latency) and self.latency >= 0):
@@ -138,18 +152,20 @@ class EpisodeConfig:
         return GaitParams(mass=mass, v_nom=self.speed)
 
     def stone_field(self) -> Stones | None:
-        """The stepping stones of the episode: :data:`STONES` of them from the left stance foot
-        at the world origin (the scenario depends on the count, so it is fixed: a seed is one
-        field whatever the duration; they last ~6 s at 0.3 m/s)."""
+        """The stepping stones of the episode: :data:`STONES` footholds' worth (rows) of them
+        from the left stance foot at the world origin (the layout depends on the count, so it
+        is fixed: a seed is one field whatever the duration; they last ~6 s at 0.3 m/s)."""
         if self.stones is None:
             return None
-        return Stones.scenario(seed=self.stones, n=STONES, start=(0.0, 0.0)).mirrored()
+        return STONE_LAYOUTS[self.stone_layout](seed=self.stones, n=STONES,
+                                                start=(0.0, 0.0)).mirrored()  # fmt: skip
 
 
 @dataclass(frozen=True)
 class Outcome:
     """The verdict: ``kind`` is ok | recovered | fall | self-collision | joint-limit | nan | ik |
-    not-steady | error; ``reason`` says what happened in words; ``t`` when it was decided."""
+    not-steady | off-stone | error; ``reason`` says what happened in words; ``t`` when it was
+    decided."""
 
     kind: str
     reason: str
@@ -325,6 +341,9 @@ class _Steps:
         snapshot's step table serves every push)."""
         if config.push is None:
             return None
+        stones = config.stone_field()
+        if stones is not None:
+            return self._on_stones(config, stones, push_step, t, final)
         if push_step is None:
             if not final:
                 return None
@@ -342,6 +361,28 @@ class _Steps:
         if config.stop_when_decided or final:
             return Outcome("recovered", f"recovered from {config.push}", t)
         return None
+
+
+    def _on_stones(self, config: EpisodeConfig, stones: Stones, push_step: int | None,
+                   t: float, final: bool) -> Outcome | None:  # fmt: skip
+        """The verdict of a pushed episode on stepping stones, where no steady gait is there to
+        return to: ``off-stone`` at the first foothold off every stone, else ``recovered`` when
+        the episode walks to its end ``recovery_steps + JUDGED_STEPS`` steps or more after the
+        pushed one."""
+        feet = np.array([s.foothold[:2] for s in self.records])
+        off = np.flatnonzero(stones.margin(feet) <= 0)
+        if off.size:
+            j = int(off[0])
+            return Outcome("off-stone", f"off-stone: the foothold of step {j} at "
+                           f"({feet[j, 0]:.3f}, {feet[j, 1]:.3f}) m is on no stone", t)  # fmt: skip
+        if not final:
+            return None
+        if push_step is None:
+            return Outcome("not-steady", "not-steady: the episode ended before the push", t)
+        if len(self.records) - 1 - push_step < config.recovery_steps + JUDGED_STEPS:
+            return Outcome("not-steady", "not-steady: the episode ended before the verdict", t)
+        return Outcome("recovered", f"recovered from {config.push}: walked on, every foothold "
+                       "on a stone", t)  # fmt: skip
 
 
 class _Log:

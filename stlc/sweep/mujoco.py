@@ -52,9 +52,9 @@ def specs(base: EpisodeConfig, pushes: PushGrid | Iterable[Push]) -> list[Episod
     cfg = sweep_config(base)
     if cfg.stones is not None:
         raise DataError("a push sweep walks on flat ground: stones are for single episodes")
-    # stones (always None here) stay out of the key: rows written before the field keep theirs
+    # the stones (None here) stay out of the key: rows written before the fields keep theirs
     options = {k: v for k, v in dataclasses.asdict(cfg).items()
-               if k not in _OWN and k != "stones"}  # fmt: skip
+               if k not in _OWN and k not in ("stones", "stone_layout")}  # fmt: skip
     return grid_specs("mujoco", cfg.controller, cfg.speed, pushes, cfg.recovery_steps, options)
 
 
