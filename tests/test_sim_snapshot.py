@@ -163,16 +163,16 @@ def test_the_snapshot_key_holds_every_setting_but_the_push(tmp_path):
 
 
 def test_sweep_settings_flow_into_the_row_key():
-    """Every EpisodeConfig field but stones is in a MuJoCo spec's options (a field added later
-    is too)."""
+    """Every EpisodeConfig field but the stones' is in a MuJoCo spec's options (a field added
+    later is too)."""
     with pytest.raises(DataError, match="fixed planning latency"):
         sim_sweep.specs(EpisodeConfig(controller="alip", speed=0.3), [Push(80.0, 0.0, 0.5)])
     base = EpisodeConfig(controller="alip", speed=0.3, push_after=2.0, latency=0.0)
     spec = sim_sweep.specs(base, [Push(80.0, 0.0, 0.5)])[0]
     names = {f.name for f in dataclasses.fields(EpisodeConfig)}
-    # stones: sweeps refuse them (flat ground), so they stay out of the key
+    # stones: sweeps refuse them (flat ground), so they and their layout stay out of the key
     assert set(spec.options) == names - {"controller", "speed", "push", "recovery_steps",
-                                         "stones"}  # fmt: skip
+                                         "stones", "stone_layout"}  # fmt: skip
     assert spec.options["duration"] == 2.0 + 3.0 and spec.options["stop_when_decided"] is True
     assert sim_sweep.config(spec) == EpisodeConfig(controller="alip", speed=0.3, push_after=2.0,
                                                    push=Push(80.0, 0.0, 0.5), duration=5.0,
