@@ -99,7 +99,8 @@ def _planner(controller: str, latency: float, refine: bool, keep: bool) -> Plann
         inner: Planner = RomAlipPlanner(gait=g, v_des=(0.3, 0.0))
     else:
         inner = StlMpc(gait=g, collision=CollisionModel.load(), k=SIM_SHARPNESS,
-                       sensitivity=refine, sticky=True, keep=keep)  # fmt: skip
+                       sensitivity="held" if refine else False, sticky=True,
+                       keep=keep)  # fmt: skip
     return inner if latency == 0 else Delayed(inner, latency, refine)
 
 

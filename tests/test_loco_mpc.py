@@ -324,8 +324,44 @@ def test_a_collision_function_far_from_eps_leaves_the_plan_as_without_it():
     np.testing.assert_allclose(plans[0].T, plans[1].T, atol=1e-6)
 
 
-def _resolved(backend, x0, start, elapsed, gait):
-    r = backend.solve(x0, elapsed, np.zeros(3), start, first_step_bounds(elapsed, gait, (gait.T_min, gait.T_max)), True)
+def test_the_held_sensitivity_is_the_finite_difference_at_a_fixed_touchdown():
+    """sensitivity="held": the derivative of the optimum with the current step's touchdown
+    time T^0 fixed, against central differences of re-solves whose T^0 bounds are pinned to
+    the plan's; T^0 does not move, the foothold moves more than the free sensitivity moves it
+    (the timing no longer absorbs part of the change)."""
+    from stlc.errors import DataError
+    from stlc.loco.plan import SENSITIVE
+
+    opts = {"tol": 1e-10, "acceptable_tol": 1e-10}
+    mpc = StlMpc(spec="mpc", sensitivity="held", options=opts)
+    x0 = NOM.state(Stance.LEFT, 0.1)
+    x0[[3, 4]] += [0.03, 0.05]
+    plan = mpc.solve(x0, Stance.LEFT, 0.1)
+    assert plan.ok and plan.sensitivity is not None, plan.message
+    backend = mpc._backend("mpc", Stance.LEFT)
+    pinned = (float(plan.T[0]), float(plan.T[0]))
+    h, nx, nu = 1e-5, plan.x.size, plan.u.size
+    for i, c in enumerate(SENSITIVE):
+        up, down = x0.copy(), x0.copy()
+        up[c] += h
+        down[c] -= h
+        fd = (_resolved(backend, up, plan, 0.1, GAIT, pinned)
+              - _resolved(backend, down, plan, 0.1, GAIT, pinned)) / (2 * h)  # fmt: skip
+        np.testing.assert_allclose(plan.sensitivity[:, i], fd, atol=1e-3 * (1 + np.abs(fd).max()))
+    assert np.all(plan.sensitivity[nx + nu] == 0.0)  # T^0 held
+    free = StlMpc(spec="mpc", sensitivity=True, options=opts).solve(x0, Stance.LEFT, 0.1)
+    assert np.any(free.sensitivity[nx + nu] != 0.0)
+    lateral = SENSITIVE.index(4)  # v_y: the foothold's lateral move per m/s
+    d_held = plan.moved(0.01 * np.eye(4)[lateral], plan.T - 1, plan.T + 1).footholds[1, 1]
+    d_free = free.moved(0.01 * np.eye(4)[lateral], free.T - 1, free.T + 1).footholds[1, 1]
+    assert abs(d_held - plan.footholds[1, 1]) > abs(d_free - free.footholds[1, 1])
+    with pytest.raises(DataError, match="sensitivity"):
+        StlMpc(sensitivity="fixed")
+
+
+def _resolved(backend, x0, start, elapsed, gait, bounds0=None):
+    bounds0 = bounds0 or first_step_bounds(elapsed, gait, (gait.T_min, gait.T_max))
+    r = backend.solve(x0, elapsed, np.zeros(3), start, bounds0, True)
     assert r.plan is not None, r.message
     return np.concatenate([r.plan.x.ravel(), r.plan.u.ravel(), r.plan.T])
 

@@ -50,7 +50,7 @@ import numpy as np
 from stlc.errors import DataError
 from stlc.formula import Formula
 from stlc.loco.alip import RomAlipPlanner
-from stlc.loco.mpc_problem import MpcBackend, MpcProblem
+from stlc.loco.mpc_problem import SENSITIVITIES, MpcBackend, MpcProblem
 from stlc.loco.plan import LocoPlan
 from stlc.loco.riemannian import Margins, RiemannianBox
 from stlc.loco.rom import N_STATE, GaitParams, Stance, reset
@@ -85,12 +85,14 @@ class StlMpc:
     the smooth robustness; ``options`` go to the backend (smooth: IPOPT
     options; mip: see :mod:`stlc.loco.mpc_mip`). ``sensitivity``: each smooth plan carries
     its derivative in the measured CoM state (:attr:`LocoPlan.sensitivity`; the MuJoCo loop's
-    refinement reads it). ``budget`` (CPU seconds, optional): once
-    a solve has spent it and has a plan, the later specs of the chain are not tried (a
-    real-time loop's deadline; the backend's own limit, e.g. IPOPT's ``max_cpu_time``, bounds
-    each call). ``sticky``: within a step, a solve starts the chain at the spec the step's
-    last plan was for (a stronger spec that could not be met earlier in the step is not tried
-    again until the next step; after a push this halves the solves of the MuJoCo loop).
+    refinement reads it): ``True`` or ``"free"``, or ``"held"`` with the current step's
+    touchdown time held (the derivative of the optimum at a fixed T^0). ``budget`` (CPU
+    seconds, optional): once a solve has spent it and has a plan, the later specs of the chain
+    are not tried (a real-time loop's deadline; the backend's own limit, e.g. IPOPT's
+    ``max_cpu_time``, bounds each call). ``sticky``: within a step, a solve starts the chain
+    at the spec the step's last plan was for (a stronger spec that could not be met earlier in
+    the step is not tried again until the next step; after a push this halves the solves of
+    the MuJoCo loop).
     ``keep`` (default on): when the previous plan (shifted to the present) has a higher exact
     robustness than the new solve's plan, the previous plan is kept (``status="kept"``): a
     re-solve then never trades the plan being executed for a worse one (the solver's local
@@ -118,7 +120,7 @@ class StlMpc:
         options: Mapping[str, Any] | None = None,
         name: str | None = None,
         budget: float | None = None,
-        sensitivity: bool = False,
+        sensitivity: bool | str = False,
         sticky: bool = False,
         keep: bool = True,
     ) -> None:
@@ -160,7 +162,12 @@ class StlMpc:
         if budget is not None and not (math.isfinite(budget) and budget > 0):
             raise DataError(f"StlMpc: budget must be a time > 0 s, got {budget}")
         self.budget = budget
-        self.sensitivity = bool(sensitivity)
+        if sensitivity is True:
+            sensitivity = "free"
+        if sensitivity not in (False, None, *SENSITIVITIES):
+            raise DataError(f"StlMpc: sensitivity must be True, False or one of "
+                            f"{', '.join(SENSITIVITIES)}, got {sensitivity!r}")  # fmt: skip
+        self.sensitivity = sensitivity or None
         self.sticky = bool(sticky)
         self.keep = bool(keep)
         self.name = name or f"{backend}-mpc"

@@ -19,6 +19,9 @@ from stlc.loco.plan import LocoPlan
 from stlc.loco.rom import GaitParams, Stance
 from stlc.loco.transcription import Knots
 
+#: The kinds of :attr:`MpcProblem.sensitivity`.
+SENSITIVITIES = ("free", "held")
+
 
 @dataclass(frozen=True)
 class MpcProblem:
@@ -50,9 +53,10 @@ class MpcProblem:
     """The backend's own options."""
     on_stones: bool = False
     """Whether the specs place the footholds on stepping stones."""
-    sensitivity: bool = False
+    sensitivity: str | None = None
     """Whether each plan carries its sensitivity to the measured state (smooth backend; ~6 ms
-    a solve, read only by a loop that refines late plans)."""
+    a solve, read only by a loop that refines late plans): None, ``"free"`` (every variable
+    moves) or ``"held"`` (the current step's touchdown time held: :data:`SENSITIVITIES`)."""
 
     @property
     def knots(self) -> Knots:

@@ -40,7 +40,8 @@ the previous solve used the same NLP, from its multipliers. IPOPT is built and r
 
 On request (``MpcProblem.sensitivity``) every plan carries its sensitivity to the measured
 CoM state (:attr:`LocoPlan.sensitivity`, :class:`_Sensitivity`: the barrier KKT system at
-IPOPT's solution, checked against finite differences of re-solves), from which the MuJoCo
+IPOPT's solution, checked against finite differences of re-solves; ``"held"``: with the
+current step's touchdown time fixed, against re-solves with it pinned), from which the MuJoCo
 adapter moves a late plan to the state at its arrival
 (:meth:`stlc.sim.planners.RomPlanner.refine`). It costs ~6 ms a solve (N = 2 with the MLPs:
 1.8 ms to evaluate the KKT matrix, 3 ms of sparse LU). The plan is a smooth function of the
@@ -184,7 +185,8 @@ class Backend:
             free = {"x": w, "p": p, "f": objective, "g": ca.vertcat(*eq)}
             self._nlps[False] = ipopt.nlpsol("stl_mpc_free", free, options)
         self.rho_fn = ca.Function("rho", [w, p], [rho])
-        self._sensitivity = (_Sensitivity(w, p, objective, G, x0, n_eq, self.n_base)
+        held = self.n_base - T.numel() if problem.sensitivity == "held" else None
+        self._sensitivity = (_Sensitivity(w, p, objective, G, x0, n_eq, self.n_base, held)
                              if problem.sensitivity else None)  # fmt: skip
         # the lifted variables' values at a point of the base variables (a consistent start)
         self.lift_fn = ca.Function("lift", [base, p], [lifted.values])
@@ -320,10 +322,13 @@ class _Sensitivity:
         [ A_E                    0    ] [ dlam ] = -[ G_Ep                ]
 
     (H the Lagrangian's Hessian, A the rows' Jacobian, H_wp and G_p the derivatives in the
-    parameter), assembled by one CasADi function and solved by SuperLU."""
+    parameter), assembled by one CasADi function and solved by SuperLU. With ``held`` (the
+    index of a variable: T^0, the current step's touchdown time) that variable's row becomes
+    d w_held = 0: the derivative of the optimum with it fixed (a re-solve with its bounds
+    pinned), what a state change does to the plan if the step keeps its timing."""
 
     def __init__(self, w: ca.SX, p: ca.SX, objective: ca.SX, G: ca.SX, x0: ca.SX, n_eq: int,
-                 n_base: int) -> None:  # fmt: skip
+                 n_base: int, held: int | None = None) -> None:  # fmt: skip
         lam = ca.SX.sym("lam", G.numel())
         sx, si = ca.SX.sym("sx", w.numel()), ca.SX.sym("si", G.numel() - n_eq)
         hess, grad = ca.hessian(objective + ca.dot(lam, G), w)
@@ -337,6 +342,11 @@ class _Sensitivity:
         sp = M.sparsity()
         self.shape, self.n_base, self.n_eq = (sp.size1(), sp.size2()), n_base, n_eq
         self.indices, self.indptr = np.array(sp.row()), np.array(sp.colind())
+        self.held = None  # (the held row's entries, its diagonal entry among them, the row)
+        if held is not None:
+            row = np.flatnonzero(self.indices == held)
+            diag = row[(row >= self.indptr[held]) & (row < self.indptr[held + 1])]
+            self.held = (row, diag, held)
         self.fn = ca.Function("kkt", [w, p, lam, sx, si], [ca.vertcat(*M.nonzeros()),
                                                              ca.densify(rhs)])  # fmt: skip
         self.g = ca.Function("g", [w, p], [G[n_eq:]])
@@ -360,7 +370,11 @@ class _Sensitivity:
             slack = np.maximum(g - lower, 1e-12)
             si[bound] = np.abs(lam_g[self.n_eq :][bound]) / slack[bound]
         data, rhs = (np.asarray(v) for v in self.fn(w, p, lam_g, sx, si))
-        kkt = csc_matrix((data.reshape(-1), self.indices, self.indptr), shape=self.shape)
+        data = data.reshape(-1)
+        if self.held is not None:
+            row, diag, held = self.held
+            data[row], data[diag], rhs[held] = 0.0, 1.0, 0.0
+        kkt = csc_matrix((data, self.indices, self.indptr), shape=self.shape)
         for options in _LU_OPTIONS:
             try:
                 d = splu(kkt, **options).solve(rhs)

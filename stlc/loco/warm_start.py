@@ -36,8 +36,11 @@ def first_step_bounds(
 #: The largest move of a plan by :func:`refined`: of the next foothold (m) and of the
 #: touchdown time (s); a larger first-order move is scaled down to it (a trust region: the
 #: sensitivity holds near the plan's state, and knows nothing of the constraints the solve
-#: left inactive).
-MAX_REFINE = (0.05, 0.05)
+#: left inactive). The foothold's 25 cm (5 cm before): with the touchdown held (the MuJoCo
+#: loop's ``sensitivity="held"``) a push moves the foothold by up to ALIP's ~30 cm before the
+#: re-solve that answers it arrives; on the 24 pushes of 80 and 120 N at s = 0.5 at 70 ms, 21
+#: recovered with 25 cm, 20 with 15 cm, 18 with the free sensitivity and 5 cm (docs/sim-mpc.md).
+MAX_REFINE = (0.25, 0.05)
 
 
 def refined(plan: LocoPlan, x: np.ndarray, age: float, gait: GaitParams) -> LocoPlan:

@@ -214,7 +214,11 @@ def _stl_mpc(backend: str) -> Callable[[GaitParams, tuple[float, float]], RomPla
     of the shipped MLPs (eps = 0.03 m), the smooth robustness at :data:`SIM_SHARPNESS` and a
     sticky spec chain (``StlMpc(sticky=True)``: after a push, a step whose chain fell to the
     weaker spec does not solve the stronger one again at every re-plan, which doubled the
-    solve times where they matter most; docs/sim-mpc.md), and without ``keep`` (on the robot
+    solve times where they matter most; docs/sim-mpc.md), plans refined between solves by
+    their sensitivity with the touchdown time held (``sensitivity="held"``: during a push the
+    free sensitivity spent its trust region on an earlier touchdown and moved the foothold 4
+    cm where ALIP's moved 30; held, the step keeps its timing and the foothold follows the
+    state, as ALIP's does, until a re-solve retimes it), and without ``keep`` (on the robot
     at 70 ms it recovers no more pushes, and the 20 s walk's steps spread by 2.3 cm with it);
     its nominal gait (the Riemannian region's centre) walks at the commanded forward speed;
     ``stones`` (world frame) switch it to the stones specs (StlMpc's defaults otherwise)."""
@@ -224,7 +228,8 @@ def _stl_mpc(backend: str) -> Callable[[GaitParams, tuple[float, float]], RomPla
         from stlc.loco.mpc import StlMpc
 
         walking = dataclasses.replace(gait, v_nom=v[0]) if v[0] > 0 else gait
-        flat = {"k": SIM_SHARPNESS, "sensitivity": True, "sticky": True} if stones is None else {}
+        flat = ({"k": SIM_SHARPNESS, "sensitivity": "held", "sticky": True}
+                if stones is None else {})  # fmt: skip
         mpc = StlMpc(backend=backend, gait=walking, collision=CollisionModel.load(),
                      stones=stones, keep=False, **flat)  # fmt: skip
         return RomPlanner(mpc, gait, refine=stones is None)
