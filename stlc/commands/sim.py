@@ -18,6 +18,7 @@ import os
 import sys
 
 from stlc.commands.options import natural_int, parsed_by, positive_int, writable_dir
+from stlc.loco.stones import LAYOUTS
 
 HELP = "walk Cassie in MuJoCo (a planner + the whole-body controller), optionally pushed"
 
@@ -67,7 +68,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--stones", type=natural_int, metavar="SEED",
                    help="walk over seeded stepping stones (an STL-MPC controller; the paper's "
                         "Fig. 7a): every foothold must be on a stone")  # fmt: skip
-    p.add_argument("--stone-layout", choices=("path", "lattice"),
+    p.add_argument("--stone-layout", choices=tuple(LAYOUTS),
                    help="--stones: one stone under each nominal foothold (path, the default, "
                         "Fig. 7a) or a jittered grid of them around the path (lattice: room "
                         "for wide and crossed recovery steps, Fig. 7b)")  # fmt: skip

@@ -125,12 +125,12 @@ class Stones:
         offset: float = 0.02,
         yaw: float = 0.3,
     ) -> Stones:
-        """A field of ``n`` rows of ``columns`` stones after the right stance foot at ``start``
-        (world; the first stone, unmoved, is its own): rows one nominal step length apart,
+        """A field of ``columns`` stones in each of ``n + 1`` rows from the right stance foot at
+        ``start`` (world; the first stone, unmoved, is its own): rows one nominal step length apart,
         columns half a step width apart and centred on the walk's path, so that every nominal
         foothold has a stone and each has neighbours on both sides; every stone moved by up to
         ``offset`` (m) per axis and turned by up to ``yaw`` (rad). The gaps between neighbours
-        (3 cm along, 5 cm across with the default sizes) are where no foot may land: a push
+        (3 cm along, 5 cm across before the offsets and turns) are where no foot may land: a push
         moves the footholds onto other stones, a wide or crossed step included (Fig. 7b)."""
         if columns < 1 or n < 1:
             raise DataError(f"Stones.lattice: need n, columns >= 1, got {n}, {columns}")
@@ -153,6 +153,10 @@ class Stones:
         """The stones mirrored about the x axis (y -> -y, yaw -> -yaw): a :meth:`scenario` for a
         walk that starts on the left foot (the MuJoCo loop's first stance)."""
         return Stones(self.x, -self.y, -self.yaw, self.hx, self.hy)
+
+
+#: Stone layouts by name: (seed, n, start=...) -> Stones (the MuJoCo loop's ``stone_layout``).
+LAYOUTS = {"path": Stones.scenario, "lattice": Stones.lattice}
 
 
 def foothold_sequence(ep: Any) -> np.ndarray:

@@ -56,7 +56,7 @@ from stlc.loco.reference import GaitReference
 from stlc.loco.riemannian import RiemannianBox
 from stlc.loco.rom import GaitParams, Stance
 from stlc.loco.romsim import JUDGED_STEPS, recovery_verdict
-from stlc.loco.stones import Stones
+from stlc.loco.stones import LAYOUTS, Stones
 from stlc.sim.cassie import SIDES
 from stlc.sim.checks import Checks
 from stlc.sim.estimator import Estimator, RomEstimate, StepClock
@@ -75,8 +75,6 @@ PUSH_VERDICT_TIME = 3.0
 #: Rows of stepping stones of a ``stones`` episode (:meth:`EpisodeConfig.stone_field`).
 STONES = 18
 
-#: The stone layouts of :attr:`EpisodeConfig.stone_layout`.
-STONE_LAYOUTS = {"path": Stones.scenario, "lattice": Stones.lattice}
 
 @dataclass(frozen=True)
 class EpisodeConfig:
@@ -108,7 +106,7 @@ class EpisodeConfig:
     stones: int | None = None
     """Seed of stepping stones for the STL-MPC's stones specs; None: flat ground, no stones."""
     stone_layout: str = "path"
-    """The stones of a seed (:data:`STONE_LAYOUTS`): ``"path"``, one under each nominal
+    """The stones of a seed (:data:`stlc.loco.stones.LAYOUTS`): ``"path"``, one under each nominal
     foothold (:meth:`stlc.loco.stones.Stones.scenario`, Fig. 7a), or ``"lattice"``, a jittered
     grid of them around the path (:meth:`~stlc.loco.stones.Stones.lattice`, Fig. 7b); both
     mirrored for the left first stance."""
@@ -139,9 +137,9 @@ class EpisodeConfig:
         if self.stones is not None and (self.stones < 0 or "mpc" not in self.controller):
             raise DataError(f"stones need an STL-MPC controller and a seed >= 0, got "
                             f"{self.controller!r} with seed {self.stones}")  # fmt: skip
-        if self.stone_layout not in STONE_LAYOUTS:
+        if self.stone_layout not in LAYOUTS:
             raise DataError(f"unknown stone layout {self.stone_layout!r}: expected one of "
-                            f"{', '.join(STONE_LAYOUTS)}")  # fmt: skip
+                            f"{', '.join(LAYOUTS)}")  # fmt: skip
         if isinstance(self.latency, str):
             parse_latency(self.latency)
         elif not (math.isfinite(self.latency) and self.latency >= 0):
@@ -157,8 +155,8 @@ class EpisodeConfig:
         is fixed: a seed is one field whatever the duration; they last ~6 s at 0.3 m/s)."""
         if self.stones is None:
             return None
-        return STONE_LAYOUTS[self.stone_layout](seed=self.stones, n=STONES,
-                                                start=(0.0, 0.0)).mirrored()  # fmt: skip
+        return LAYOUTS[self.stone_layout](seed=self.stones, n=STONES,
+                                          start=(0.0, 0.0)).mirrored()  # fmt: skip
 
 
 @dataclass(frozen=True)
