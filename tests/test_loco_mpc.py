@@ -351,7 +351,7 @@ def test_the_held_sensitivity_is_the_finite_difference_at_a_fixed_touchdown():
     assert np.all(plan.sensitivity[nx + nu] == 0.0)  # T^0 held
     free = StlMpc(spec="mpc", sensitivity=True, options=opts).solve(x0, Stance.LEFT, 0.1)
     assert np.any(free.sensitivity[nx + nu] != 0.0)
-    lateral = SENSITIVE.index(4)  # v_y: the foothold's lateral move per m/s
+    lateral = SENSITIVE.index(4)  # v_y: the foothold's lateral move for 0.01 m/s of it
     d_held = plan.moved(0.01 * np.eye(4)[lateral], plan.T - 1, plan.T + 1).footholds[1, 1]
     d_free = free.moved(0.01 * np.eye(4)[lateral], free.T - 1, free.T + 1).footholds[1, 1]
     assert abs(d_held - plan.footholds[1, 1]) > abs(d_free - free.footholds[1, 1])
