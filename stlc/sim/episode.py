@@ -360,7 +360,6 @@ class _Steps:
             return Outcome("recovered", f"recovered from {config.push}", t)
         return None
 
-
     def _on_stones(self, config: EpisodeConfig, stones: Stones, push_step: int | None,
                    t: float, final: bool) -> Outcome | None:  # fmt: skip
         """The verdict of a pushed episode on stepping stones, where no steady gait is there to
