@@ -12,7 +12,8 @@ differ by the load of other processes). Writes ``mpc_timing.csv`` (one row per r
 ratios time(N)/time(2) and between variants (:data:`RATIOS`), and for the MIP the split of a
 re-solve into building the program (0 when re-used), the parameters' values, cvxpy's
 compilation (re-applying them) and the solver (the backends' ``timings``), and the number of
-MILPs per re-solve.
+MILPs per re-solve; for the smooth backend IPOPT's iterations per re-solve and the re-solves'
+CPU time over their iterations (what the horizon's cost splits into).
 
     PYTHONPATH=. python bench/mpc_timing.py --out out/mpc_timing            # all, N = 1..6
     PYTHONPATH=. python bench/mpc_timing.py --backend smooth --N 2 6
@@ -54,7 +55,7 @@ RATIOS = (("smooth-k5", "smooth"), ("smooth-k5-sticky", "smooth-k5"), ("mip", "s
 #: Pushes of the default run: recoverable ones from four directions and phases.
 PUSHES = ("200@270:0.25", "160@90:0.5", "240@0:0", "200@180:0.75")
 FIELDS = ("backend", "N", "push", "step", "elapsed", "wall", "cpu", "build", "parameters",
-          "compile", "solver", "milps", "status", "spec", "rho_check")
+          "compile", "solver", "milps", "iterations", "status", "spec", "rho_check")
 
 
 def time_episode(mpc: StlMpc, push: Push) -> list[dict]:
@@ -73,14 +74,15 @@ def time_episode(mpc: StlMpc, push: Push) -> list[dict]:
             if state["stance"] is not None and stance is not state["stance"]:
                 state["step"] += 1
             state["stance"] = stance
-            for b in mpc._backends.values():  # the MIP backends' split (stlc.loco.mpc_mip)
+            for b in mpc._backends.values():  # the split (MIP) and IPOPT's iterations (smooth)
                 if hasattr(b, "timings"):
                     b.timings = {}
             w0, c0 = time.perf_counter(), time.process_time()
             plan = mpc.solve(x, stance, elapsed, foot)
             wall, cpu = time.perf_counter() - w0, time.process_time() - c0
             split = {k: sum(getattr(b, "timings", {}).get(k, 0.0) for b in mpc._backends.values())
-                     for k in ("build", "parameters", "compile", "solve", "milps")}  # fmt: skip
+                     for k in ("build", "parameters", "compile", "solve", "milps",
+                               "iterations")}  # fmt: skip
             step = state["step"]
             if step == 0 and elapsed == 0.0:  # romsim starts the push at phase x this T^0
                 state["push_at"] = push.phase * float(plan.T[0])
@@ -90,7 +92,8 @@ def time_episode(mpc: StlMpc, push: Push) -> list[dict]:
                              "wall": wall, "cpu": cpu, "build": split["build"],
                              "parameters": split["parameters"], "compile": split["compile"],
                              "solver": split["solve"],
-                             "milps": int(split["milps"]), "status": plan.status,
+                             "milps": int(split["milps"]),
+                             "iterations": int(split["iterations"]), "status": plan.status,
                              "spec": plan.spec, "rho_check": plan.rho_check})  # fmt: skip
             return plan
 
@@ -110,9 +113,13 @@ def summarize(rows: list[dict]) -> dict[tuple[str, int], dict[str, float]]:
             stats[f"{what}_p10"] = float(np.percentile(v, 10))
             stats[f"{what}_p90"] = float(np.percentile(v, 90))
             stats[f"{what}_max"] = float(v.max())
-        for what in ("build", "parameters", "compile", "solver", "milps"):
+        for what in ("build", "parameters", "compile", "solver", "milps", "iterations"):
             stats[f"{what}_median"] = float(np.median([float(r[what]) for r in sel]))
         stats["milps_mean"] = float(np.mean([float(r["milps"]) for r in sel]))
+        iterations = sum(int(r["iterations"]) for r in sel)
+        stats["iterations_mean"] = iterations / len(sel)
+        stats["cpu_per_iteration"] = (sum(float(r["cpu"]) for r in sel) / iterations
+                                      if iterations else float("nan"))  # fmt: skip
         stats["fallbacks"] = sum(r["status"] == "fallback" for r in sel)
         out[key] = stats
     return out
@@ -215,6 +222,10 @@ def main() -> None:
                   f"parameters' values {1000 * s['parameters_median']:.1f} ms; "
                   f"MILPs per re-solve: median {s['milps_median']:.0f}, mean "
                   f"{s['milps_mean']:.1f}")  # fmt: skip
+        elif s["iterations_mean"] > 0:
+            print(f"{backend} N = {N}: IPOPT iterations per re-solve median "
+                  f"{s['iterations_median']:.0f}, mean {s['iterations_mean']:.1f}; re-solve CPU "
+                  f"per iteration {1000 * s['cpu_per_iteration']:.2f} ms")  # fmt: skip
     for name, base in RATIOS:
         for N in args.N:
             if (name, N) in summary and (base, N) in summary:

@@ -1,7 +1,9 @@
 """The double support after each touchdown in MuJoCo: what the ROM state at the switch misses.
 
 For one episode (a controller, a planning latency, optionally a push), at every touchdown after
-``--settle`` seconds: the old stance foot's normal force at the switch, its remaining impulse
+``--settle`` seconds: when it came against the reference's touchdown time at the tick before
+(< 0 early: the step clock switches early when the swing foot carries half the weight), the
+old stance foot's normal force at the switch, its remaining impulse
 (until it leaves the ground) over that force, and how far the LIPM flow of the ROM state at the
 switch lands from the measured v_lip ``--ahead`` later (past the ~30 ms double support): with
 the estimate's v_lip = (L_y, -L_x) / (m h), and with it corrected for the old foot's remaining
@@ -42,20 +44,26 @@ def main() -> None:
     gait = config.gait(1.0)
     ticks: list[tuple] = []
 
+    def planned_end(est):  # the reference's touchdown time (the clock's step duration)
+        if est.phase <= 0.0:
+            return np.nan
+        return est.t_touchdown + (est.t - est.t_touchdown) / est.phase
+
     def hook(scene, est):
         old = "right" if est.stance is Stance.LEFT else "left"
         f_old, mh = est.foot_force[old], scene.robot.mass * gait.h
         corrected = est.v_lip[:2] - f_old * args.unload_time / mh * est.p_sw[:2]
         ticks.append((est.t, est.switched, f_old, est.p_com[:2].copy(), est.v_lip[:2].copy(),
-                      corrected))  # fmt: skip
+                      corrected, planned_end(est)))  # fmt: skip
 
     result = run_episode(config, hook=hook)
     print(f"{args.controller} at {args.latency} s, push {args.push}: {result.outcome.reason}")
     dt = float(np.median(np.diff([k[0] for k in ticks])))
     n, w = round(args.ahead / dt), gait.omega
     ratios, errors = [], []
-    print(" switch (s) | F_old (N) | impulse / F_old (ms) | flow error v_lip, corrected (mm/s)")
-    for i, (t, switched, f_old, p, v, v_c) in enumerate(ticks[: len(ticks) - n]):
+    print(" switch (s) | - planned (ms) | F_old (N) | impulse / F_old (ms) | flow error v_lip, "
+          "corrected (mm/s)")
+    for i, (t, switched, f_old, p, v, v_c, _) in enumerate(ticks[: len(ticks) - n]):
         if not switched or t < args.settle or f_old <= 0.0:
             continue
         j = i
@@ -67,7 +75,8 @@ def main() -> None:
         err = [1e3 * (p * w * s + v0 * c - v1) for v0 in (v, v_c)]
         ratios.append(impulse / f_old)
         errors.append(np.abs(err))
-        print(f" {t:10.3f} | {f_old:9.0f} | {1e3 * impulse / f_old:20.1f} | "
+        late = 1e3 * (t - ticks[i - 1][6])
+        print(f" {t:10.3f} | {late:+14.0f} | {f_old:9.0f} | {1e3 * impulse / f_old:20.1f} | "
               f"{np.round(err[0]).tolist()}, {np.round(err[1]).tolist()}")  # fmt: skip
     if errors:
         e = np.mean(errors, axis=0)

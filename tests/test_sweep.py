@@ -4,6 +4,7 @@ table and its repair, the executors, errors, interruption and kills.
 The MuJoCo loop's part (snapshot starts) is tests/test_sim_snapshot.py."""
 
 import csv
+import math
 import os
 import signal
 import subprocess
@@ -367,3 +368,28 @@ def test_the_rom_mip_planners_differ_in_their_timing():
     fixed, search = ROM_PLANNERS["mip-mpc"](), ROM_PLANNERS["mip-mpc-search"]()
     assert not fixed._backend("mpc", Stance.LEFT).search
     assert search._backend("mpc", Stance.LEFT).search
+
+
+def _push_row(controller, force, recovered):
+    return {"loop": "rom", "controller": controller, "speed": "0.3", "force": str(force),
+            "direction": "90.0", "phase": "0.5", "push_duration": "0.1", "recover_by": "2",
+            "recovered": "1" if recovered else "0",
+            "outcome": "recovered" if recovered else "not-steady"}
+
+
+def test_the_paired_comparison_counts_common_pushes_and_gives_mcnemars_exact_p():
+    """Of 16 common pushes 10 only b recovers, 2 only a, 3 both, 1 neither (pushes of one
+    controller alone are left out); p by hand: 2 P(X <= 2), X ~ Binomial(12, 1/2)."""
+    outcomes = [(False, True)] * 10 + [(True, False)] * 2 + [(True, True)] * 3 + [(False, False)]
+    rows = [_push_row(c, 100 + i, ok) for i, pair in enumerate(outcomes)
+            for c, ok in zip("ab", pair, strict=True)]
+    rows += [_push_row("a", 999, True), _push_row("b", 998, False)]  # not common
+    c = report.paired([r for r in rows if r["controller"] == "a"],
+                      [r for r in rows if r["controller"] == "b"])
+    p = 2 * sum(math.comb(12, k) for k in range(3)) / 2**12
+    assert (c["both"], c["only_base"], c["only_other"], c["neither"]) == (3, 2, 10, 1)
+    assert c["p"] == pytest.approx(p) and 0.038 < p < 0.039
+    assert f"| b | 16 | 3 | 10 | 2 | 1 | {p:.3g} |" in report.markdown(rows)
+    same = report.paired(rows[:2], rows[:2])
+    assert same["p"] == 1.0 and same["only_base"] == same["only_other"] == 0
+    assert "Paired comparison" not in report.markdown([r for r in rows if r["controller"] == "a"])

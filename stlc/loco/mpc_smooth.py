@@ -115,6 +115,8 @@ class Backend:
         K, S = knots.K, knots.S
         self.K, self.S, self.n_knots = K, S, knots.n_knots
         self.T_bounds = problem.T_bounds
+        #: IPOPT iterations of the calls since the caller last emptied it (bench/mpc_timing.py)
+        self.timings: dict[str, float] = {}
         self.legs = problem.legs
         X = ca.SX.sym("x", N_STATE, knots.n_knots)
         U = ca.SX.sym("u", N_INPUT, S * K)
@@ -305,6 +307,7 @@ class Backend:
         sol = solver(**args)
         g = np.asarray(sol["g"], dtype=float).reshape(-1)
         out = ipopt.outcome(solver, [(args["lbg"], g, args["ubg"])])
+        self.timings["iterations"] = self.timings.get("iterations", 0) + out.iterations
         status = out.plan_status(FEASIBILITY_TOL)
         if status not in ("optimal", "feasible"):
             status = "feasible" if out.feasible(FEASIBILITY_TOL) else None

@@ -11,6 +11,13 @@ Pushes not on a grid (``--random``: one force per direction and phase, so no "la
 recovered force") are drawn as one polar scatter per controller instead (recovered filled),
 and the force table is left out.
 
+Paired comparison, where two or more controllers met the same pushes: against the first
+controller, how many of the common pushes both, only one or neither recovered, and McNemar's
+exact two-sided p-value (a binomial test of the pushes only one of the two recovered): the
+probability of a split at least this uneven if the two recovered equally often. A count ratio
+over a few dozen pushes moves by a push or two with any change; this says whether it could be
+chance.
+
 Solve times, where the rows have them: the median over the episodes of each episode's median
 solve, the 90th percentile of the episodes' 90th percentiles, the largest solve, and the mean
 (total time over total solves).
@@ -101,6 +108,47 @@ def counts_table(rows: Sequence[dict[str, str]]) -> str:
     return "\n".join(lines)
 
 
+#: The columns that make two rows the same push (of different controllers).
+PUSH_KEY = ("speed", "force", "direction", "phase", "push_duration", "recover_by")
+
+
+def paired(base: Sequence[dict[str, str]], other: Sequence[dict[str, str]]) -> dict[str, float]:
+    """Recoveries of the pushes common to ``base`` and ``other`` (rows of one controller
+    each): counts ``both``, ``only_base``, ``only_other``, ``neither`` and McNemar's exact
+    two-sided ``p`` (see the module docstring; 1 when no push splits them)."""
+    from scipy.stats import binomtest
+
+    def recovered(rows: Sequence[dict[str, str]]) -> dict[tuple[str, ...], bool]:
+        return {tuple(r.get(k, "") for k in PUSH_KEY): r["recovered"] == "1" for r in rows}
+
+    a, b = recovered(base), recovered(other)
+    pairs = [(a[k], b[k]) for k in a.keys() & b.keys()]
+    out = {"both": sum(x and y for x, y in pairs), "only_base": sum(x and not y for x, y in pairs),
+           "only_other": sum(y and not x for x, y in pairs),
+           "neither": sum(not (x or y) for x, y in pairs)}  # fmt: skip
+    split = out["only_base"] + out["only_other"]
+    out["p"] = binomtest(out["only_other"], split, 0.5).pvalue if split else 1.0
+    return out
+
+
+def paired_table(rows: Sequence[dict[str, str]]) -> str | None:
+    """Markdown: each controller against the first on their common pushes (:func:`paired`);
+    None when no two controllers share a push."""
+    groups = list(by_label(rows).items())
+    lines = []
+    for label, group in groups[1:]:
+        c = paired(groups[0][1], group)
+        n = c["both"] + c["only_base"] + c["only_other"] + c["neither"]
+        if n:
+            lines.append(f"| {label} | {n} | {c['both']} | {c['only_other']} | "
+                         f"{c['only_base']} | {c['neither']} | {c['p']:.3g} |")
+    if not lines:
+        return None
+    head = [f"| controller | common pushes | both | only it | only {groups[0][0]} | neither "
+            "| p (McNemar) |", "| --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    return "\n".join(head + lines)
+
+
 def _floats(rows: Sequence[dict[str, str]], column: str) -> np.ndarray:
     return np.array([float(r[column]) for r in rows if r.get(column, "") != ""])
 
@@ -132,6 +180,11 @@ def markdown(rows: Sequence[dict[str, str]], title: str = "Push recovery") -> st
                   "Per direction (deg, counter-clockwise from forward; 90 = the robot's left) "
                   "and phase of the left-stance step: the largest F such that every grid force "
                   "up to F recovered.", "", max_force_table(rows)]  # fmt: skip
+    pairs = paired_table(rows)
+    if pairs is not None:
+        parts += ["", "## Paired comparison", "", "The pushes both controllers met: which "
+                  "recovered them, and the chance of a split this uneven if the two were equal "
+                  "(McNemar's exact test).", "", pairs]  # fmt: skip
     solves = solve_table(rows)
     if solves is not None:
         parts += ["", "## Solve times", "", "Medians are over the episodes' median solves, "
