@@ -13,7 +13,8 @@ ratios time(N)/time(2) and between variants (:data:`RATIOS`), and for the MIP th
 re-solve into building the program (0 when re-used), the parameters' values, cvxpy's
 compilation (re-applying them) and the solver (the backends' ``timings``), and the number of
 MILPs per re-solve; for the smooth backend IPOPT's iterations per re-solve and the re-solves'
-CPU time over their iterations (what the horizon's cost splits into).
+CPU time over their iterations (what the horizon's cost splits into), and the size of each
+spec's NLP (variables, constraints, the Lagrangian Hessian's non-zeros).
 
     PYTHONPATH=. python bench/mpc_timing.py --out out/mpc_timing            # all, N = 1..6
     PYTHONPATH=. python bench/mpc_timing.py --backend smooth --N 2 6
@@ -35,6 +36,7 @@ import numpy as np
 
 from stlc.loco.mpc import StlMpc
 from stlc.loco.push import Push
+from stlc.loco.rom import Stance
 from stlc.loco.romsim import simulate
 
 #: The variants (``--backend``): StlMpc's keywords.
@@ -190,6 +192,11 @@ def main() -> None:
     for (backend, N), seconds in spent.items():
         n = sum(r["backend"] == backend and r["N"] == N for r in rows)
         print(f"{backend} N = {N}: {n} re-solves timed ({seconds:.0f} s with the builds)")
+        for (spec, stance), b in mpcs[(backend, N)]._backends.items():
+            if "hessian_nonzeros" in getattr(b, "sizes", {}) and stance is Stance.LEFT:
+                z = b.sizes
+                print(f"    {spec}: {z['variables']} variables, {z['constraints']} constraints, "
+                      f"Hessian {z['hessian_nonzeros']} non-zeros")
     with csv_path.open("w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=FIELDS)
         writer.writeheader()

@@ -196,6 +196,8 @@ class Backend:
             "variables": int(w.numel()),
             "constraints": int(G.numel()),
             "rho_nodes": int(ca.n_nodes(rho)),
+            # the Lagrangian Hessian's lower triangle, what IPOPT factorises each iteration
+            "hessian_nonzeros": int(full.get_function("nlp_hess_l").sparsity_out(0).nnz()),
         }
         self.k = problem.k
         self._lam: tuple[np.ndarray, np.ndarray] | None = None
