@@ -194,9 +194,10 @@ def test_a_sticky_chain_starts_a_step_where_it_fell_to():
 
 def test_keep_never_trades_the_previous_plan_for_a_worse_solve():
     """``keep``: when the solve's plan is worse (exact monitor) than the previous plan shifted
-    to the present, the shifted plan is returned, flagged "kept" (and ok); a better solve is
-    used. The worse solve: the backend made to return the ALIP plan from a state 0.4 m/s off,
-    whose robustness from this state is far below the walking plan's."""
+    to the present (as it was or steered, whichever is better), that plan is returned, flagged
+    "kept" (and ok); a better solve is used. The worse solve: the backend made to return the
+    ALIP plan from a state 0.4 m/s off, whose robustness from this state is far below the
+    walking plan's."""
     from stlc.loco.mpc_problem import Result
 
     x0, x1 = NOM.state(Stance.LEFT, 0.0), NOM.state(Stance.LEFT, 0.04)
@@ -212,7 +213,9 @@ def test_keep_never_trades_the_previous_plan_for_a_worse_solve():
         backend.solve = lambda *args, bad=bad: Result(dataclasses.replace(bad, status="optimal"),
                                                       "made worse")  # fmt: skip
         second = mpc.solve(x1, Stance.LEFT, 0.04)
-        shifted = shift_plan(first, x1, Stance.LEFT, 0.04, bounds1, GAIT)
+        moved = [shift_plan(first, x1, Stance.LEFT, 0.04, bounds1, GAIT, steer=steer)
+                 for steer in (False, True)]  # fmt: skip
+        shifted = max(moved, key=lambda plan: _rho_by_hand(plan, "mpc"))
         rho_shifted, rho_bad = _rho_by_hand(shifted, "mpc"), _rho_by_hand(bad, "mpc")
         assert rho_shifted > rho_bad + 0.1
         if keep:
@@ -229,8 +232,31 @@ def test_keep_never_trades_the_previous_plan_for_a_worse_solve():
     first = mpc.solve(x0, Stance.LEFT, 0.0)
     del backend.solve
     second = mpc.solve(x1, Stance.LEFT, 0.04)
-    shifted = shift_plan(first, x1, Stance.LEFT, 0.04, bounds1, GAIT)
-    assert second.status == "optimal" and second.rho_check > _rho_by_hand(shifted, "mpc") + 0.1
+    for steer in (False, True):
+        shifted = shift_plan(first, x1, Stance.LEFT, 0.04, bounds1, GAIT, steer=steer)
+        assert second.status == "optimal" and second.rho_check > _rho_by_hand(shifted, "mpc") + 0.1
+
+
+def test_keep_never_keeps_a_plan_that_violates_the_collision_constraint():
+    """A previous plan is kept only where it meets constraint (7), as a solve's plan must: with
+    a collision function no plan meets (g = -1 - p_sw_z^2 < eps) the worse solve is used."""
+    from stlc.loco.mpc_problem import Result
+
+    x0, x1 = NOM.state(Stance.LEFT, 0.0), NOM.state(Stance.LEFT, 0.04)
+    bounds1 = first_step_bounds(0.04, GAIT, (GAIT.T_min, GAIT.T_max))
+    mpc = StlMpc(spec="mpc", keep=True, collision=lambda x: -1.0 - x[8] ** 2)
+    first = mpc.solve(x0, Stance.LEFT, 0.0)  # the solve fails: the ALIP plan
+    off = x1.copy()
+    off[4] += 0.4
+    bad = mpc.alip_guess(off, Stance.LEFT, 0.04, np.zeros(3), bounds1)
+    backend = mpc._backend("mpc", Stance.LEFT)
+    backend.solve = lambda *args: Result(dataclasses.replace(bad, status="optimal"), "worse")
+    second = mpc.solve(x1, Stance.LEFT, 0.04)
+    for steer in (False, True):
+        shifted = shift_plan(first, x1, Stance.LEFT, 0.04, bounds1, GAIT, steer=steer)
+        assert _rho_by_hand(shifted, "mpc") > _rho_by_hand(bad, "mpc") + 0.1
+    assert second.status == "optimal"
+    np.testing.assert_allclose(second.x, bad.x)
 
 
 @pytest.mark.parametrize("backend", ["smooth", "mip"])
@@ -277,6 +303,38 @@ def test_shift_plan_within_a_step_and_across_a_touchdown():
     np.testing.assert_allclose(t.x[:, K, 8], 0.0, atol=1e-15)  # the guards
     assert shift_plan(plan, y, Stance.LEFT, 0.0, b, GAIT) is not None  # same leg: within step
     assert shift_plan(t, x, Stance.LEFT, 0.0, b, GAIT) is not None
+
+
+def test_steered_shift_keeps_each_touchdowns_capture_point():
+    """From a state the plan did not predict (pushed), the steered shift moves each foothold
+    but the last by its touchdown's capture-point error, so that every later step starts
+    with the previous plan's capture point p_xy + v_xy / omega (the unsteered shift's
+    footholds stay and its capture points drift); from the predicted state it takes the same
+    steps (to the ALIP plan's exact flow against the MPC's Taylor knots, 1 mm)."""
+    plan = RomAlipPlanner(GAIT).solve(NOM.state(Stance.LEFT, 0.0), Stance.LEFT, 0.0)
+    w = GAIT.omega
+
+    def capture(x):
+        return x[:2] + x[3:5] / w
+
+    b = first_step_bounds(0.08, GAIT, (GAIT.T_min, GAIT.T_max))
+    x = NOM.state(Stance.LEFT, 0.08)
+    cases = [(x, Stance.LEFT, 0.08, b, plan.x[1:, 0])]
+    y = reset(plan.x[0, K])
+    cases.append((y, Stance.RIGHT, 0.0, (GAIT.T_min, GAIT.T_max), plan.x[2:, 0]))
+    for state, leg, elapsed, bounds, aims in cases:
+        same = shift_plan(plan, state, leg, elapsed, bounds, GAIT)
+        steady = shift_plan(plan, state, leg, elapsed, bounds, GAIT, steer=True)
+        np.testing.assert_allclose(steady.footholds, same.footholds, atol=2e-3)
+        pushed = state + np.r_[0.01, -0.02, 0, 0.15, 0.1, 0, 0, 0, 0]
+        s = shift_plan(plan, pushed, leg, elapsed, bounds, GAIT, steer=True)
+        u = shift_plan(plan, pushed, leg, elapsed, bounds, GAIT)
+        np.testing.assert_allclose(s.x, rollout(pushed, s.u, s.T, GAIT))  # dynamically feasible
+        np.testing.assert_allclose(s.x[:, K, 8], 0.0, atol=1e-15)
+        for j, aim in enumerate(aims, start=1):
+            np.testing.assert_allclose(capture(s.x[j, 0]), capture(aim), atol=1e-9)
+            assert np.linalg.norm(capture(u.x[j, 0]) - capture(aim)) > 0.03
+        np.testing.assert_allclose(s.x[-1, K, 6:8], u.x[-1, K, 6:8], atol=1e-12)  # not steered
 
 
 @pytest.mark.parametrize("backend", ["smooth", "mip"])

@@ -201,7 +201,7 @@ def test_the_rom_swing_foot_is_the_plans_own_path_in_a_steady_walk():
     from stlc.sim import planners
     from stlc.sim.planners import RomPlanner
 
-    mpc = StlMpc(spec="mpc")
+    mpc = StlMpc(spec="mpc", keep=False)  # as on the robot: every re-plan's plan is used
     planner = RomPlanner(mpc, mpc.gait)
     seen = []
     solve = mpc.solve

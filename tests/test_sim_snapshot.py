@@ -87,23 +87,28 @@ def test_acceptance_snapshot_equivalence(controller):
 
 def test_the_stl_mpc_memory_is_captured():
     """The STL-MPC (its previous plan and every built NLP's IPOPT multipliers) restored into a
-    fresh planner plans exactly what the original plans next."""
+    fresh planner plans exactly what the original plans next; with a collision function (one
+    every plan meets) its collision checks per stance pattern are rebuilt too."""
     gait = GaitParams()
     nominal = NominalGait.of(gait)
-    first = StlMpc(backend="smooth", gait=gait)
+
+    def clear(x):
+        return 1.0 + x[8] ** 2
+
+    first = StlMpc(backend="smooth", gait=gait, collision=clear)
     x = nominal.state(Stance.LEFT, 0.0)
     for k in range(3):  # a few re-plans of one step: warm starts and multipliers
         first.solve(x + 0.01 * k, Stance.LEFT, 0.016 * k)
     state = snap.capture(first)
-    assert "_prev" in state and "_backends" in state
+    assert "_prev" in state and "_backends" in state and state["_collision_checks"]
     # the specs (Formulas, which keep the monitor's compiled predicates) are resources, and
     # the state pickles (the snapshot cache)
     assert first.formulas and "formulas" not in state
     # nor the NLPs (CasADi functions, in a dict by kind): the backends rebuild them
     assert all("_nlps" not in b for b in state["_backends"].values())
     pickle.loads(pickle.dumps(state))
-    second = StlMpc(backend="smooth", gait=gait)
-    assert second._backends == {}
+    second = StlMpc(backend="smooth", gait=gait, collision=clear)
+    assert second._backends == {} and second._collision_checks == {}
     snap.restore(second, state)
     for key, problem in first._backends.items():
         np.testing.assert_array_equal(problem._lam[0], second._backends[key]._lam[0])

@@ -50,12 +50,13 @@ import numpy as np
 from stlc.errors import DataError
 from stlc.formula import Formula
 from stlc.loco.alip import RomAlipPlanner
-from stlc.loco.mpc_problem import SENSITIVITIES, MpcBackend, MpcProblem
+from stlc.loco.mpc_problem import COLLISION_TOL, SENSITIVITIES, MpcBackend, MpcProblem
 from stlc.loco.plan import LocoPlan
 from stlc.loco.riemannian import Margins, RiemannianBox
 from stlc.loco.rom import N_STATE, GaitParams, Stance, reset
 from stlc.loco.specs import DEFAULT_SPECS, REACH_MARGIN, STONE_SPECS, bind_spec
 from stlc.loco.stones import Stones
+from stlc.loco.transcription import CollisionLinearisation, Knots
 from stlc.loco.warm_start import first_step_bounds, shift_plan
 
 #: Backend name -> module with a ``Backend(problem: MpcProblem)`` class (an MpcBackend).
@@ -93,11 +94,13 @@ class StlMpc:
     at the spec the step's last plan was for (a stronger spec that could not be met earlier in
     the step is not tried again until the next step; after a push this halves the solves of
     the MuJoCo loop).
-    ``keep`` (default on): when the previous plan (shifted to the present) has a higher exact
-    robustness than the new solve's plan, the previous plan is kept (``status="kept"``): a
+    ``keep`` (default on): when the previous plan (shifted to the present, as it was or
+    steered: :func:`~stlc.loco.warm_start.shift_plan`) has a higher exact robustness than the
+    new solve's plan, the previous plan is kept (``status="kept"``): a
     re-solve then never trades the plan being executed for a worse one (the solver's local
     optimum near the start is not always better than the start). On the ROM grid with the
-    MLPs it recovers 306 of 432 pushes against 242 without (ALIP 177; docs/sim-mpc.md).
+    MLPs it recovers 371 of 432 pushes (306 before the steered shift, 242 without keep; ALIP
+    177; docs/sim-mpc.md).
     """
 
     def __init__(
@@ -155,6 +158,7 @@ class StlMpc:
             raise DataError(f"StlMpc: collision_form must be one of {', '.join(COLLISION_FORMS)}, "
                             f"got {collision_form!r}")  # fmt: skip
         self.collision, self.eps = collision, float(eps)
+        self._collision_checks: dict[tuple[Stance, ...], CollisionLinearisation] = {}
         self.collision_form = collision_form
         self.k, self.method = float(k), method
         self.backend = backend
@@ -220,13 +224,19 @@ class StlMpc:
         start, cpu = time.perf_counter(), time.process_time()
         bounds0 = first_step_bounds(elapsed, self.gait, self.T_bounds)
         prev = self._prev
-        shifted = None
+        # the previous plan moved to the present, as it was (the fallback: footholds the
+        # solve chose under the constraints) and steered (the capture point's error at each
+        # touchdown moves the foothold: over a long horizon the unstable CoM otherwise runs
+        # away from a plan made from a slightly different state), the latter only where its
+        # moved footholds still meet the collision constraint
+        moved: list[LocoPlan] = []
         if prev is not None:
-            shifted = shift_plan(prev, x, stance, elapsed, bounds0, self.gait)
-        if shifted is not None:
-            shifted = dataclasses.replace(shifted, origin=origin)
+            for steer in (False, True):
+                shifted = shift_plan(prev, x, stance, elapsed, bounds0, self.gait, steer=steer)
+                if shifted is not None and (not steer or self._collision_free(shifted)):
+                    moved.append(dataclasses.replace(shifted, origin=origin))
         alip = self.alip_guess(x, stance, elapsed, origin, bounds0)
-        starts = [s for s in (shifted, alip) if s is not None]
+        starts = [*moved, alip]
         chosen: LocoPlan | None = None
         messages = []
         same_step = prev is not None and prev.stance[0] is stance and elapsed > prev.elapsed
@@ -237,7 +247,8 @@ class StlMpc:
             scores = [self.check(s, formula) for s in starts]
             guess = starts[int(np.argmax(scores))]
             backend = self._backend(name, stance)
-            continuing = guess is shifted and same_step and prev.ok and prev.spec == name
+            continuing = any(guess is m for m in moved) and same_step and prev.ok \
+                and prev.spec == name
             result = backend.solve(x, elapsed, origin, guess, bounds0, continuing)
             messages.append(f"{name}: {result.message}")
             if result.plan is None:
@@ -251,9 +262,12 @@ class StlMpc:
                 spec=name,
             )
             plan = dataclasses.replace(plan, rho_check=self.check(plan, formula))
-            if self.keep and starts[0] is shifted and scores[0] > plan.rho_check:
-                plan = dataclasses.replace(shifted, status="kept", planner=self.name, spec=name,
-                                           rho_check=scores[0])  # fmt: skip
+            better = [i for i in np.argsort(scores[: len(moved)])[::-1]
+                      if scores[i] > plan.rho_check] if self.keep else []  # fmt: skip
+            kept = next((i for i in better if self._collision_free(moved[i])), None)
+            if kept is not None:
+                plan = dataclasses.replace(moved[kept], status="kept", planner=self.name,
+                                           spec=name, rho_check=scores[kept])  # fmt: skip
             chosen = plan
             if plan.rho_check > 0:
                 break
@@ -264,7 +278,7 @@ class StlMpc:
         message = "; ".join(messages)
         if chosen is None:  # every solve failed
             last = self.specs[-1]
-            base = shifted or starts[-1]
+            base = moved[0] if moved else starts[-1]
             chosen = dataclasses.replace(
                 base, status="fallback", planner=self.name, spec=last, rho=None
             )
@@ -274,6 +288,22 @@ class StlMpc:
         )
         self._prev = chosen
         return chosen
+
+    def _collision_free(self, plan: LocoPlan) -> bool:
+        """Whether ``plan`` meets the collision constraint (7) to :data:`COLLISION_TOL` at every
+        constrained knot, as a solve's plan must (always, without a collision function)."""
+        if self.collision is None:
+            return True
+        values = self._collision_check(plan.stance)(plan.x)[0]
+        return float(values.min()) >= self.eps - COLLISION_TOL
+
+    def _collision_check(self, legs: tuple[Stance, ...]) -> CollisionLinearisation:
+        """The collision function at the constrained knots of a plan with stance legs ``legs``
+        (built once per pattern)."""
+        if legs not in self._collision_checks:
+            knots = Knots(len(legs), self.gait.knots)
+            self._collision_checks[legs] = CollisionLinearisation(self.collision, knots, legs)
+        return self._collision_checks[legs]
 
     def prepare(self) -> None:
         """Build every problem now (one per spec and stance leg), so that no solve pays for a

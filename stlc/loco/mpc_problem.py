@@ -19,6 +19,10 @@ from stlc.loco.plan import LocoPlan
 from stlc.loco.rom import GaitParams, Stance
 from stlc.loco.transcription import Knots
 
+#: Largest violation of the exact constraint (7) a plan may keep (m): a solve's (the smooth
+#: backend re-linearises above it) and a previous plan kept by ``StlMpc(keep=True)``.
+COLLISION_TOL = 1e-3
+
 #: The kinds of :attr:`MpcProblem.sensitivity`.
 SENSITIVITIES = ("free", "held")
 

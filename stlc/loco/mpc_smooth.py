@@ -14,8 +14,8 @@ Constraint (7) comes in two forms (``MpcProblem.collision_form``):
 - ``"linear"`` (the default): g(x) >= eps linearised at the warm start's knots, the values and
   Jacobians passed as parameters (:class:`~stlc.loco.transcription.CollisionLinearisation`);
   after the solve the exact g is evaluated on the plan, and while it is violated by more than
-  :data:`COLLISION_TOL` the NLP is solved again linearised at that plan (at most
-  :data:`RELINEARISATIONS` times; a plan still violating it is not kept). Sequential
+  :data:`~stlc.loco.mpc_problem.COLLISION_TOL` the NLP is solved again linearised at that
+  plan (at most :data:`RELINEARISATIONS` times; a plan still violating it is not kept). Sequential
   linearisation of the constraint only: the robustness and the dynamics stay exact. A pair
   farther than :data:`FAR` above eps at the linearisation point is not constrained in that
   solve, and when no pair is that close (nominal walking, most pushes) the solve uses the same
@@ -62,7 +62,7 @@ import numpy as np
 
 from stlc.backends.smooth import compile_smooth_lifted
 from stlc.errors import DataError
-from stlc.loco.mpc_problem import MpcProblem, Result
+from stlc.loco.mpc_problem import COLLISION_TOL, MpcProblem, Result
 from stlc.loco.plan import SENSITIVE, LocoPlan
 from stlc.loco.rom import N_INPUT, N_STATE, mirror, reset, taylor_step
 from stlc.loco.transcription import CollisionLinearisation
@@ -93,9 +93,8 @@ IPOPT_OPTIONS: dict[str, Any] = {
 #: the shifted previous plan.
 FEASIBILITY_TOL = 1e-6
 
-#: Largest violation of the exact constraint (7) a plan may keep (m), and how many times the
-#: linear form re-linearises at the solution before it gives up (see the module docstring).
-COLLISION_TOL = 1e-3
+#: How many times the linear form of (7) re-linearises at the solution before it gives up
+#: (see the module docstring).
 RELINEARISATIONS = 2
 #: A linearised pair this far (m) above eps is not constrained in that solve.
 FAR = 0.1

@@ -82,6 +82,7 @@ def shift_plan(
     elapsed: float,
     bounds0: tuple[float, float],
     gait: GaitParams,
+    steer: bool = False,
 ) -> LocoPlan | None:
     """The previous plan moved to the present: the warm start of a re-solve and the fallback.
 
@@ -93,14 +94,21 @@ def shift_plan(
     left it. The CoM is rolled out from the measured state under these swing velocities
     (:func:`rollout`), so the guess satisfies eq. 5-6 exactly. None when the previous plan does
     not reach the present (another stance leg, or time ran back).
+
+    ``steer``: each touchdown but the last moves its foothold (the swing path blended to it) by
+    the capture point's error there, (p - p_prev) + (v - v_prev) / omega in the horizontal
+    plane against the previous plan's state at that touchdown, so that every later step starts
+    with the previous plan's capture point: the open-loop CoM of the unstable LIPM otherwise
+    runs away from a plan made from a slightly different state (after a push, and over long
+    horizons). Unsteered, the previous plan's footholds are kept.
     """
     K, S = prev.knots, prev.n_segments
     sw, Ts = prev.x[..., 6:9].copy(), prev.T.copy()
     origin = prev.origin.copy()
     if stance is prev.stance[0] and elapsed >= prev.elapsed - 1e-9:
-        tau, legs = elapsed - prev.elapsed, prev.stance
+        tau, legs, aims = elapsed - prev.elapsed, prev.stance, prev.x[:-1, K]
     elif S > 1 and stance is prev.stance[1]:
-        tau, legs = elapsed, (*prev.stance[1:], prev.stance[-1].other)
+        tau, legs, aims = elapsed, (*prev.stance[1:], prev.stance[-1].other), prev.x[1:, K]
         origin = origin + prev.footholds[1]
         sw = np.concatenate([sw[1:], (sw[-1] * _FLIP_U)[None]])
         Ts = np.append(Ts[1:], Ts[-1])
@@ -118,10 +126,17 @@ def shift_plan(
     sw[0] = np.stack([np.interp(t_new, t_old, sw[0, :, i]) for i in range(3)], axis=1)
     Ts[0] = T_new
     fade = (1.0 - np.arange(K + 1) / K)[:, None]
+    com = x[:6]
     for j in range(S):
         start = x[6:9] if j == 0 else -sw[j - 1, K]
         sw[j] += fade * (start - sw[j, 0])
         sw[j, K, 2] = 0.0  # the guard
+        if steer and j < S - 1:  # the capture point's error at the touchdown moves the foothold
+            A = discrete_matrices(float(Ts[j]), gait)[0][:6, :6]
+            com = np.linalg.matrix_power(A, K) @ com
+            error = com[:2] - aims[j, :2] + (com[3:5] - aims[j, 3:5]) / gait.omega
+            sw[j, :, :2] += (1.0 - fade) * error
+            com = np.r_[com[:3] - sw[j, K], com[3:6]]
     return _along(prev, x, sw, Ts, gait, stance=legs, elapsed=elapsed, origin=origin,
                   status="shifted")  # fmt: skip
 

@@ -26,7 +26,8 @@ the collision MLPs, bound formulas); attributes holding other mutable ``stlc`` o
 STL-MPC inside ``RomPlanner``, its backends) are captured the same way, recursively, so an
 attribute a planner gains later is saved without a change here. The one special case: the
 STL-MPC builds one backend problem per (spec, stance leg) on first use (``StlMpc._backends``),
-so a restore builds those the snapshot had before setting their multipliers (:data:`_BUILDERS`);
+so a restore builds those the snapshot had before setting their multipliers (:data:`_BUILDERS`;
+the same for its collision checks per stance pattern, ``StlMpc._collision_checks``);
 and an object with a ``snapshot_taken()`` method is told it was captured (the MIP backends then
 drop the SCIP model they keep between re-solves, which a restored copy builds afresh).
 
@@ -168,6 +169,7 @@ def restore(obj: Any, state: _Object) -> None:
 #: (class name, attribute) -> builder(owner, key) of a dict entry that a fresh object lacks.
 _BUILDERS: dict[tuple[str, str], Callable[[Any, Any], Any]] = {
     ("StlMpc", "_backends"): lambda mpc, key: mpc._backend(*key),  # (spec, stance)
+    ("StlMpc", "_collision_checks"): lambda mpc, legs: mpc._collision_check(legs),
 }
 
 
