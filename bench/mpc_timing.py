@@ -46,6 +46,8 @@ VARIANTS: dict[str, dict] = {
     "smooth-k5": {"backend": "smooth", "k": 5.0},
     # and its sticky spec chain, without keep: the MuJoCo MPC (stlc.sim.planners._stl_mpc)
     "smooth-k5-sticky": {"backend": "smooth", "k": 5.0, "sticky": True, "keep": False},
+    # StlMpc's defaults with the sticky chain (docs/sim-mpc.md, the steered shift)
+    "smooth-sticky": {"backend": "smooth", "sticky": True},
     "mip": {"backend": "mip", "options": {"timing": "fixed"}},
     "mip-search": {"backend": "mip", "options": {"timing": "search"}},
 }
