@@ -230,11 +230,13 @@ class StlMpc:
         # away from a plan made from a slightly different state), the latter only where its
         # moved footholds still meet the collision constraint
         moved: list[LocoPlan] = []
+        cleared: list[bool] = []  # whether each moved plan is known to meet (7)
         if prev is not None:
             for steer in (False, True):
                 shifted = shift_plan(prev, x, stance, elapsed, bounds0, self.gait, steer=steer)
                 if shifted is not None and (not steer or self._collision_free(shifted)):
                     moved.append(dataclasses.replace(shifted, origin=origin))
+                    cleared.append(steer)
         alip = self.alip_guess(x, stance, elapsed, origin, bounds0)
         starts = [*moved, alip]
         chosen: LocoPlan | None = None
@@ -264,7 +266,8 @@ class StlMpc:
             plan = dataclasses.replace(plan, rho_check=self.check(plan, formula))
             better = [i for i in np.argsort(scores[: len(moved)])[::-1]
                       if scores[i] > plan.rho_check] if self.keep else []  # fmt: skip
-            kept = next((i for i in better if self._collision_free(moved[i])), None)
+            kept = next((i for i in better if cleared[i] or self._collision_free(moved[i])),
+                        None)  # fmt: skip
             if kept is not None:
                 plan = dataclasses.replace(moved[kept], status="kept", planner=self.name,
                                            spec=name, rho_check=scores[kept])  # fmt: skip
