@@ -1,13 +1,15 @@
 """The MIP backend on the stlpy-style scenarios, with and without their control cost.
 
     python bench/mip.py [--out out/mip] [--horizons 10,20,30,40,50] [--time-limit 600]
-                        [--costs "l1 0.01,none"] [--reduced]
+                        [--costs "l1 0.01,none"] [--reduced] [--repeat N]
 
 1. reach_avoid and either_or (specs/benchmarks/*.toml) at T = 10..50, each with its L1 control
    cost (``l1 0.01``: a MILP whose objective is rho - 0.01 sum |u|) and without it (``none``:
    max rho), solved by every solver (HiGHS, SCIP) and strategy (``direct``: the
    least-violating MILP at once, what stlc did before issue 14; ``satisfy``: rho >= 0 first;
-   ``target``, without the cost only: rho >= the LP relaxation's bound first):
+   ``target``, without the cost only: rho >= the LP relaxation's bound first), SCIP with
+   both branching orders (``windows-first``, the default: choices among time windows first;
+   ``solver``, SCIP's own, marked ``/own``):
    solve time, the process's CPU time of the solve, branch-and-bound nodes, and the check that
    every plan is optimal with rho = rho_check > 0 and the same objective. The table sets the
    default choice (``solver="auto"``, ``strategy="auto"``: stlc.synth.mip.AUTO) against
@@ -35,17 +37,21 @@ from pathlib import Path
 from tqdm import tqdm
 
 from stlc.scenario import load_scenario
-from stlc.synth.mip import AUTO, cost_class
+from stlc.synth.mip import AUTO, BRANCHINGS, cost_class
 from stlc.synth.mip_solvers import DEFAULT_REL_GAP as GAP
 
 BENCH = Path(__file__).resolve().parents[1] / "specs" / "benchmarks"
 SCENARIOS = ("reach_avoid", "either_or")
 COSTS = ("l1 0.01", "none")
-#: (encoding, solver, strategy); the first is the default before issue 14.
-CONFIGS = [("standard", s, g) for s in ("HIGHS", "SCIP") for g in ("direct", "satisfy", "target")]
-REDUCED = [("reduced", s, "direct") for s in ("HIGHS", "SCIP")]
+#: (encoding, solver, strategy, branching); the first is the default before issue 14. HiGHS
+#: takes no branching order (its rows say "solver"); SCIP runs with both.
+STRATEGIES = ("direct", "satisfy", "target")
+CONFIGS = [("standard", "HIGHS", g, "solver") for g in STRATEGIES] + [
+    ("standard", "SCIP", g, b) for g in STRATEGIES for b in BRANCHINGS]  # fmt: skip
+REDUCED = [("reduced", s, "direct", "solver") for s in ("HIGHS", "SCIP")]
 ENCODINGS = ("standard", "reduced")
-FIELDS = ["scenario", "cost", "T", "encoding", "solver", "strategy", "status", "binaries",
+FIELDS = ["scenario", "cost", "T", "encoding", "solver", "strategy", "branching", "run", "status",
+          "binaries",
           "continuous", "constraints", "build_s", "solve_s", "cpu_s", "nodes", "rho",
           "rho_check", "objective", "path", "message"]  # fmt: skip
 
@@ -59,36 +65,48 @@ def _scenario(name: str, cost: str):
     return sc
 
 
-def default_config(sc) -> tuple[str, str, str]:
+def default_config(sc) -> tuple[str, str, str, str]:
     """What stlc.plan picks for the scenario when neither solver nor strategy is given."""
-    return ("standard", *AUTO[cost_class(sc.cost)])
+    return ("standard", *AUTO[cost_class(sc.cost)], BRANCHINGS[0])
 
 
-def _applies(config: tuple[str, str, str], cost: str) -> bool:
+def _key(r: dict) -> tuple:
+    """A result row's problem and configuration (rows written before the branching column
+    ran with SCIP's own order)."""
+    return (r["scenario"], r["cost"], int(r["T"]), r["encoding"], r["solver"], r["strategy"],
+            r.get("branching") or "solver")  # fmt: skip
+
+
+def _applies(config: tuple[str, str, str, str], cost: str) -> bool:
     """Whether a configuration is measured with a cost (``target`` is satisfy-first there)."""
     return config[2] != "target" or cost == "none"
 
 
 def solve_all(out: Path, horizons: list[int], time_limit: float, configs: list,
-              costs: tuple[str, ...] = COSTS) -> list[dict]:  # fmt: skip
+              costs: tuple[str, ...] = COSTS, repeat: int = 1) -> list[dict]:  # fmt: skip
+    """Solve every problem and configuration ``repeat`` times (in turn: run 0 of all, then run
+    1, so that a change of the machine's speed reaches every configuration alike)."""
     path = out / "mip.csv"
     rows = list(csv.DictReader(path.open())) if path.exists() else []
-    done = {(r["scenario"], r["cost"], int(r["T"]), r["encoding"], r["solver"], r["strategy"])
-            for r in rows}  # fmt: skip
-    todo = [(n, c, T, *cfg) for n in SCENARIOS for c in costs for T in horizons
-            for cfg in configs if _applies(cfg, c) and (n, c, T, *cfg) not in done]  # fmt: skip
+    done = {(*_key(r), int(r.get("run") or 0)) for r in rows}
+    todo = [(n, c, T, *cfg, run) for run in range(repeat) for n in SCENARIOS for c in costs
+            for T in horizons for cfg in configs
+            if _applies(cfg, c) and (n, c, T, *cfg, run) not in done]  # fmt: skip
     new = not path.exists()
     with path.open("a", newline="") as fh:
         writer = csv.DictWriter(fh, FIELDS)
         if new:
             writer.writeheader()
-        for name, cost, T, enc, solver, strategy in tqdm(todo, desc="solves", disable=not todo):
+        for name, cost, T, enc, solver, strategy, branching, run in tqdm(
+                todo, desc="solves", disable=not todo):  # fmt: skip
             sc = _scenario(name, cost)
             p = sc.plan(horizon=T, solver=solver, encoding=enc, strategy=strategy,
-                        time_limit=time_limit)  # fmt: skip
+                        branching=branching, time_limit=time_limit)  # fmt: skip
             penalty = 0.0 if sc.cost is None or p.u is None else sc.cost.weight * abs(p.u).sum()
             row = {"scenario": name, "cost": cost, "T": T, "encoding": enc, "solver": solver,
-                   "strategy": strategy, "status": p.status, "binaries": p.sizes.get("binary"),
+                   "strategy": strategy, "branching": branching, "run": run,
+                   "status": p.status,
+                   "binaries": p.sizes.get("binary"),
                    "continuous": p.sizes.get("continuous"),
                    "constraints": p.sizes.get("constraints"), "build_s": p.build_time,
                    "solve_s": p.solve_time, "cpu_s": p.info.get("solve_cpu_time"),
@@ -108,9 +126,22 @@ def _ok(r: dict) -> bool:
 
 def print_solves(rows: list[dict], horizons: list[int], configs: list,
                  costs: tuple[str, ...] = COSTS) -> None:  # fmt: skip
-    get = {(r["scenario"], r["cost"], int(r["T"]), r["encoding"], r["solver"], r["strategy"]): r
-           for r in rows}  # fmt: skip
-    labels = [f"{s}/{g}" if e == "standard" else f"red/{s}" for e, s, g in configs]
+    runs: dict[tuple, list[dict]] = {}
+    for r in rows:
+        runs.setdefault(_key(r), []).append(r)
+
+    def get(key: tuple) -> dict | None:
+        """The runs of a problem and configuration as one row: median times, the first
+        status that is not optimal, every run kept (``runs``) for the checks."""
+        rs = runs.get(key)
+        if not rs:
+            return None
+        bad = [r for r in rs if r["status"] != "optimal"]
+        return {**(bad or rs)[0], "runs": rs,
+                **{k: statistics.median(float(r[k]) for r in rs) for k in ("solve_s", "cpu_s")}}
+    labels = [(f"{s}/{g}" if e == "standard" else f"red/{s}")
+              + ("/own" if s == "SCIP" and b == "solver" else "")
+              for e, s, g, b in configs]  # fmt: skip
     speedups = []
     for name in SCENARIOS:
         for cost in costs:
@@ -118,17 +149,18 @@ def print_solves(rows: list[dict], horizons: list[int], configs: list,
             print(f"\n{name}, cost {cost}: solve [s] per solver/strategy (standard encoding "
                   f"unless 'red'); default {default[1]}/{default[2]}; today = HIGHS/direct; ok "
                   "= all optimal, |rho - rho_check| <= 1e-6, rho_check > 0, objectives within "
-                  "the solvers' relative gap 1e-4")  # fmt: skip
+                  "the solvers' relative gap 1e-4; SCIP branches windows-first unless '/own' "
+                  "(its own order)")  # fmt: skip
             print(f"{'T':>4}{'bin':>6}" + "".join(f"{lab:>15}" for lab in labels)
                   + f"{'today/default':>15}{'cpu ratio':>11}{'rho':>8}  ok")  # fmt: skip
             for T in horizons:
-                cells = [get.get((name, cost, T, *cfg)) if _applies(cfg, cost) else "-"
+                cells = [get((name, cost, T, *cfg)) if _applies(cfg, cost) else "-"
                          for cfg in configs]  # fmt: skip
-                base = get.get((name, cost, T, *configs[0]))
-                dflt = get.get((name, cost, T, *default))
+                base = get((name, cost, T, *configs[0]))
+                dflt = get((name, cost, T, *default))
                 if any(c is None for c in cells) or dflt is None:
                     continue
-                measured = [c for c in cells if c != "-"]
+                measured = [r for c in cells if c != "-" for r in c["runs"]]
                 objs = [float(c["objective"]) for c in measured]
                 ok = all(map(_ok, measured)) and max(objs) - min(objs) <= GAP * max(objs)
                 times = "".join(f"{c:>15}" if c == "-" else f"{float(c['solve_s']):>15.3f}"
@@ -172,11 +204,11 @@ def build_scaling(rows: list[dict], repeat: int = 5) -> None:
         print(f"{enc}: build = {icept * 1e3:.1f} ms + {slope * 1e6:.1f} us * T "
               f"(largest deviation from the line {worst:.0%}); "
               f"T = 200 / T = 100: {med[200, enc] / med[100, enc]:.2f}")  # fmt: skip
-    _, solver, strategy = default_config(sc)
-    key = ("reach_avoid", "l1 0.01", "50", "standard", solver, strategy)
-    solve = [r for r in rows if tuple(r[k] for k in FIELDS[:6]) == key]
+    _, solver, strategy, branching = default_config(sc)
+    key = ("reach_avoid", "l1 0.01", 50, "standard", solver, strategy, branching)
+    solve = [r for r in rows if _key(r) == key]
     if solve:
-        s = float(solve[0]["solve_s"])
+        s = statistics.median(float(r["solve_s"]) for r in solve)
         print(f"T = 50: build {med[50, 'standard'] * 1e3:.1f} ms / default ({solver}) solve "
               f"{s:.3f} s = {med[50, 'standard'] / s:.1%} (acceptance < 20 %)")
 
@@ -196,6 +228,8 @@ def main() -> None:
     ap.add_argument("--time-limit", type=float, default=600.0, help="per solve [s]")
     ap.add_argument("--costs", default=",".join(COSTS), help="costs of part 1")
     ap.add_argument("--reduced", action="store_true", help="also the reduced encoding")
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="runs of every solve (the table reports medians)")
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     horizons = [int(h) for h in args.horizons.split(",")]
@@ -205,7 +239,7 @@ def main() -> None:
     unknown = sorted(set(costs) - set(COSTS))
     if unknown:
         ap.error(f"unknown cost(s) {', '.join(unknown)}; choose from {', '.join(COSTS)}")
-    rows = solve_all(args.out, horizons, args.time_limit, configs, costs)
+    rows = solve_all(args.out, horizons, args.time_limit, configs, costs, args.repeat)
     print_solves(rows, horizons, configs, costs)
     build_scaling(rows)
     print(f"\nresults in {args.out / 'mip.csv'} ({time.perf_counter() - t0:.0f} s)")

@@ -136,6 +136,22 @@ def test_binary_counts_match_the_formula(node, T, standard, reduced):
     assert binaries(node, T, "reduced") == reduced
 
 
+@pytest.mark.parametrize("encoding", ["standard", "reduced"])
+def test_branching_priorities_are_the_choices_time_windows(encoding):
+    """(eventually[0, 2] always[0, 2] p) and (eventually[0, 3] q) and always[0, 1] (q or r)
+    over 5 samples: the choice among 3 windows of 3 samples has priority 2 (samples - 1),
+    the choice among 4 single samples and each sample's (q or r) priority 0."""
+    f = Formula(and_of([Eventually(0.0, 2.0, Always(0.0, 2.0, P)), Eventually(0.0, 3.0, Q),
+                        Always(0.0, 1.0, or_of([Q, R]))]), SIGNALS)  # fmt: skip
+    enc = compile_mip(f, {"x": np.zeros(5), "y": np.zeros(5)}, encoding=encoding)
+    width = {"standard": lambda k: k, "reduced": log_count}[encoding]
+    ranks = enc.priorities()
+    assert ranks.shape == (enc.n_binary,)
+    assert sorted(ranks) == sorted([0] * (width(4) + 2 * width(2)) + [2] * width(3))
+    assert compile_mip(Formula(P, SIGNALS), {"x": np.zeros(1), "y": np.zeros(1)}
+                       ).priorities().size == 0  # fmt: skip
+
+
 def test_not_eventually_needs_no_binaries():
     """not eventually p = always not p: a conjunction of the negated predicates."""
     f = Not(Eventually(0.0, 4.0, or_of([P, Q])))
@@ -344,13 +360,13 @@ def _knapsack() -> tuple[cp.Problem, cp.Variable]:
 
 
 def test_a_start_of_the_integers_is_completed_by_the_lp_over_the_rest():
-    from stlc.synth.mip_solvers import _completed, _highs_model, _Standard, _start_columns
+    from stlc.synth.mip_solvers import _columns, _completed, _highs_model, _Standard
 
     problem, z = _knapsack()
     data = problem.get_problem_data("SCIP")[0]
     form = _Standard.of(data)
     picks = np.array([1.0, 1, 1, 0, 0, 0])  # weight 12: feasible, not optimal
-    partial = _start_columns(data, {z: picks})
+    partial = _columns(data, {z: picks})
     assert partial[0].size < form.c.size  # y and cvxpy's columns for |y| are left out
     cols, x = _completed(form, partial, _highs_model(form, False))
     assert cols.size == form.c.size
@@ -363,7 +379,7 @@ def test_a_start_of_the_integers_is_completed_by_the_lp_over_the_rest():
     # (|y| = 0.5), y = 0 where z = 0; the objective (minimised: -value + cost) says so
     assert float(form.c @ x) == pytest.approx(-(4 + 5 + 7) + 0.1 * 3 * 0.5, abs=1e-7)
     # an infeasible pick (weight 25) has no completion: no start is handed over
-    heavy = _start_columns(data, {z: np.ones(6)})
+    heavy = _columns(data, {z: np.ones(6)})
     assert _completed(form, heavy, _highs_model(form, False))[0].size == 0
 
 
@@ -385,7 +401,7 @@ def test_a_completed_start_gives_scip_the_same_optimum(seed):
     """Random small MILPs with an L1 cost (cvxpy's auxiliary columns are not in the start):
     SCIP from the completed start reaches the optimum of SCIP without a start, and the start
     handed over is feasible with the given integers."""
-    from stlc.synth.mip_solvers import _completed, _highs_model, _Standard, _start_columns
+    from stlc.synth.mip_solvers import _columns, _completed, _highs_model, _Standard
 
     rng = np.random.default_rng(seed)
     z, y = cp.Variable(5, boolean=True), cp.Variable(4)
@@ -398,7 +414,7 @@ def test_a_completed_start_gives_scip_the_same_optimum(seed):
     picks = np.ones(5)  # always feasible: every y free within +/- 3
     data = problem.get_problem_data("SCIP")[0]
     form = _Standard.of(data)
-    cols, x = _completed(form, _start_columns(data, {z: picks}), _highs_model(form, False))
+    cols, x = _completed(form, _columns(data, {z: picks}), _highs_model(form, False))
     assert cols.size == form.c.size
     rows = form.n_eq + form.n_leq
     ax = form.A[:rows] @ x

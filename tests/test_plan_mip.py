@@ -281,6 +281,21 @@ def test_bad_incumbent_is_a_clear_error(warm_start, match):
         sc.plan(horizon=10, warm_start=warm_start)
 
 
+def test_both_branching_orders_reach_the_same_optimum():
+    """SCIP's own order against the choice of a time window first (either_or with its L1 cost
+    at T = 20, where the two search different trees: 83 and 21 nodes measured); an unknown
+    order is a clear error."""
+    sc = load_scenario(BENCH / "either_or.toml")
+    own = sc.plan(horizon=20, solver="SCIP", branching="solver")
+    wide = sc.plan(horizon=20, solver="SCIP")
+    check(own), check(wide)
+    w = sc.cost.weight
+    assert wide.rho - w * np.abs(wide.u).sum() == pytest.approx(
+        own.rho - w * np.abs(own.u).sum(), abs=1e-5)  # fmt: skip
+    with pytest.raises(DataError, match="branching must be one of windows-first, solver"):
+        sc.plan(horizon=10, branching="depth")
+
+
 def test_failed_plan_as_incumbent_and_bad_strategy():
     sc = load_scenario(BENCH / "reach_avoid.toml")
     failed = sc.plan(horizon=10, rho_min=0.6)

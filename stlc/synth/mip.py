@@ -15,6 +15,11 @@ bound, so that the first plan found is optimal and every node that cannot reach 
 pruned; where the bound is not tight that MILP is infeasible and satisfy-first follows.
 ``"auto"`` (the default) is the fastest one measured for the problem class (:data:`AUTO`).
 
+**Branching.** ``branching="windows-first"`` (the default) has SCIP branch first on the
+binaries of disjunctions among time windows (:meth:`stlc.backends.mip.MipEncoding.priorities`:
+``eventually always[0, d]``, where to dwell, before each sample's side of an obstacle);
+``"solver"`` leaves the order to SCIP. HiGHS takes no branching order.
+
 **Incumbents.** ``warm_start`` (a Plan, ``{"u": inputs (T + 1, m)}`` or ``"smooth"``: the
 smooth backend's plan of the same problem, solved first) is rolled out from x0 and handed to
 the solver as a MIP start (its binaries from :meth:`stlc.backends.mip.MipEncoding.start`);
@@ -41,10 +46,13 @@ _INF = float("inf")
 
 #: Options of the mip backend accepted by ``stlc.plan(..., **options)``.
 PLAN_OPTIONS = ("encoding", "big_m", "linearize_at", "verbose", "solver_options", "strategy",
-                "warm_start")  # fmt: skip
+                "warm_start", "branching")  # fmt: skip
 
 #: The strategies (module docstring).
 STRATEGIES = ("auto", "target", "satisfy", "direct")
+
+#: The branching orders (module docstring); the first is the default.
+BRANCHINGS = ("windows-first", "solver")
 
 #: Problem class (the cost: "none", "l1", "quadratic") -> (solver, strategy) of ``"auto"``,
 #: from the measurements of docs/mip.md (bench/mip.py, bench/stlpy_compare.py): SCIP (without
@@ -139,7 +147,8 @@ def _options(opts: dict[str, Any]) -> dict[str, Any]:
             f"(known: {', '.join(PLAN_OPTIONS)})"
         )
     out = {"encoding": ENCODINGS[0], "big_m": None, "linearize_at": None, "verbose": False,
-           "solver_options": {}, "strategy": "auto", "warm_start": None, **opts}  # fmt: skip
+           "solver_options": {}, "strategy": "auto", "warm_start": None,
+           "branching": BRANCHINGS[0], **opts}  # fmt: skip
     if out["encoding"] not in ENCODINGS:
         raise DataError(f"unknown encoding {out['encoding']!r}; choose one of "
                         f"{', '.join(ENCODINGS)}")  # fmt: skip
@@ -156,6 +165,9 @@ def _options(opts: dict[str, Any]) -> dict[str, Any]:
     if out["strategy"] not in STRATEGIES:
         raise DataError(f"option strategy must be one of {', '.join(STRATEGIES)}, "
                         f"got {out['strategy']!r}")  # fmt: skip
+    if out["branching"] not in BRANCHINGS:
+        raise DataError(f"option branching must be one of {', '.join(BRANCHINGS)}, "
+                        f"got {out['branching']!r}")  # fmt: skip
     ws = out["warm_start"]
     if not (ws is None or ws == "smooth" or isinstance(ws, Plan | Mapping)):
         raise DataError(f"option warm_start must be a Plan, {{'u': inputs}} or 'smooth', "
@@ -318,6 +330,9 @@ def solve(problem: PlanProblem) -> Plan:
     if kind == "none" and rho_start > floor:
         floor = rho_start - BOUND_SLACK * (1.0 + abs(rho_start))
     verbose = opts["verbose"]
+    ranks = {}
+    if opts["branching"] == "windows-first" and enc.binaries is not None:
+        ranks = {enc.binaries: enc.priorities()}
 
     def attempt(rho_lb: float, label: str, time_limit: float | None) -> tuple[SolveOutcome, float]:
         if enc.static:  # trivially true: only the cost matters
@@ -330,7 +345,8 @@ def solve(problem: PlanProblem) -> Plan:
         prob = cp.Problem(objective, cons)
         usable = mip_start if rho_start >= rho_lb else {}
         built = time.perf_counter()
-        out = run(prob, solver, time_limit, verbose, opts["solver_options"], start=usable)
+        out = run(prob, solver, time_limit, verbose, opts["solver_options"], start=usable,
+                  priorities=ranks)  # fmt: skip
         bound = "" if rho_lb == -_INF else f" (rho >= {rho_lb:.6g})"
         info["path"].append(f"{label}{bound}: {out.status}")
         return out, built

@@ -138,12 +138,13 @@ class _Standard:
         )
 
 
-def _start_columns(data: dict[str, Any], start: Mapping[cp.Variable, Any]) -> tuple:
-    """(columns, values) of a MIP start given per cvxpy variable (those cvxpy kept as
-    columns; a variable it eliminated is left for the solver to complete)."""
+def _columns(data: dict[str, Any], values: Mapping[cp.Variable, Any]) -> tuple:
+    """(columns, values) of values given per cvxpy variable (a MIP start, branching
+    priorities), for the variables cvxpy kept as columns (one it eliminated is left out: the
+    solver completes a start without it)."""
     offsets = data[s.PARAM_PROB].var_id_to_col
     cols, vals = [], []
-    for var, value in start.items():
+    for var, value in values.items():
         col = offsets.get(var.id)
         if col is None or value is None:
             continue
@@ -390,7 +391,7 @@ class KeptModel:
 
 def _scip_solve(
     form: _Standard, opts: dict[str, Any], start: tuple, verbose: bool,
-    keep: KeptModel | None = None,
+    keep: KeptModel | None = None, ranks: tuple | None = None,
 ) -> dict[str, Any]:
     from pyscipopt import Model
 
@@ -408,6 +409,9 @@ def _scip_solve(
         xs = _scip_columns(model, form)
         _scip_rows(model, form, xs)
 
+    if ranks is not None:
+        for j, rank in zip(*ranks, strict=True):
+            model.chgVarBranchPriority(xs[j], int(rank))
     cols, vals = start
     if cols.size:
         sol = model.createPartialSol() if cols.size < n else model.createSol()
@@ -500,10 +504,13 @@ def run(
     start: Mapping[cp.Variable, Any] | None = None,
     relax: bool = False,
     keep: KeptModel | None = None,
+    priorities: Mapping[cp.Variable, Any] | None = None,
 ) -> SolveOutcome:
     """Solve ``problem`` with ``solver`` ("HIGHS" or "SCIP"); variable values are set when a
     solution exists. ``start`` maps variables to values of a MIP start (any subset: the
-    solver completes or rejects it). ``relax`` solves the LP relaxation (integrality
+    solver completes or rejects it). ``priorities`` maps integer variables to branching
+    priorities (integers, higher first; SCIP only: HiGHS has no such setting and ignores
+    them). ``relax`` solves the LP relaxation (integrality
     dropped). ``keep`` (SCIP) holds the solver model between solves of this problem
     (:class:`KeptModel`). Never raises for a solver failure: the outcome's status says it."""
     start_t = time.perf_counter()
@@ -514,7 +521,8 @@ def run(
         form = _Standard.of(data)
         if relax:
             form.integer = form.integer[:0]
-        columns = _start_columns(data, start or {})
+        columns = _columns(data, start or {})
+        ranks = _columns(data, priorities or {})
     except cp.error.SolverError as err:
         return SolveOutcome("error", f"{solver} cannot take this problem: {err}")
     compiled, cpu = time.perf_counter(), time.process_time()
@@ -524,7 +532,7 @@ def run(
             if solver == "HIGHS":
                 raw = _highs_solve(form, opts, columns, verbose)
             else:
-                raw = _scip_solve(form, opts, columns, verbose, keep)
+                raw = _scip_solve(form, opts, columns, verbose, keep, ranks)
     except Exception as err:  # a solver crash or a rejected option: report, do not raise
         message = f"{solver} failed: {type(err).__name__}: {err}"
         return SolveOutcome("error", message, compiled - start_t, time.perf_counter() - compiled)

@@ -19,9 +19,9 @@ import cvxpy as cp
 import numpy as np
 import scipy.sparse as sp
 
-from stlc.backends.mip.emit import Emitter, Equality, Row
+from stlc.backends.mip.emit import Choice, Emitter, Equality, Row
 from stlc.backends.mip.encodings import ENCODINGS, STRATEGIES
-from stlc.backends.mip.expand import Expansion, as_samples
+from stlc.backends.mip.expand import LEAF, Expansion, PredLeaf, as_samples
 from stlc.backends.mip.start import assignment
 from stlc.core import Node, signals_needed
 from stlc.errors import DataError
@@ -92,6 +92,36 @@ class MipEncoding:
         if self.binaries is not None:
             values[self.binaries] = bins
         return MipStart(float(aux[0]), values)
+
+    def priorities(self) -> np.ndarray:
+        """A branching priority per binary (:attr:`binaries`' order): for the binaries of a
+        disjunction whose options are conditions over time windows (``eventually[a, b]
+        always[0, d] ...``: where to dwell), the longest window among them, in samples, minus
+        one; 0 (the solver's own order) where every option is a condition at one sample (a
+        time to reach a set, a side of an obstacle). Choosing a window fixes every sample in
+        it, so the solver branches on those choices first (docs/mip.md: either_or with the
+        L1 cost at T = 40 took 91 nodes instead of 2387; ordering every disjunction by its
+        width instead also moved reach_avoid's single-sample choices first and cost it up to
+        1.8x the nodes). Empty without binaries."""
+        emitter = self._emitter
+        if emitter is None or self.binaries is None:
+            return np.zeros(0, dtype=int)
+        instances = emitter.x.instances
+        first = np.full(len(instances), np.iinfo(np.int64).max)
+        last = np.full(len(instances), -1)
+        for i, inst in enumerate(instances):  # children before parents
+            if inst.kind == LEAF:
+                if isinstance(inst.data, PredLeaf):
+                    first[i] = last[i] = inst.data.t
+            elif inst.data:
+                first[i] = first[inst.data].min()
+                last[i] = last[inst.data].max()
+        span = np.maximum(last - first, 0)  # samples of a condition, minus one
+        out = np.zeros(emitter.n_bin, dtype=int)
+        for op in emitter.ops:
+            if isinstance(op, Choice):
+                out[emitter.encoding.binaries(op.columns)] = span[op.kids].max()
+        return out
 
     @property
     def static(self) -> bool:

@@ -48,13 +48,16 @@ class Equality(NamedTuple):
 class Encoding(Protocol):
     """How a disjunction's indicator g is split among its children (:mod:`.encodings`):
     ``select`` emits the rows and returns its columns, ``assign`` sets them for a MIP start
-    in which child ``chosen`` carries the indicator's value ``value`` (0 or 1)."""
+    in which child ``chosen`` carries the indicator's value ``value`` (0 or 1), ``binaries``
+    names the binary columns among them."""
 
     def select(self, emitter: Emitter, g: Indicator | None, kids: list[int]) -> Any: ...
 
     def assign(
         self, columns: Any, chosen: int, value: float, aux: np.ndarray, bins: np.ndarray
     ) -> None: ...
+
+    def binaries(self, columns: Any) -> list[int]: ...
 
 
 class Merge(NamedTuple):

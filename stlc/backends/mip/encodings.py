@@ -41,6 +41,11 @@ class StandardEncoding:
         bins[columns] = 0.0
         bins[columns[chosen]] = value
 
+    @staticmethod
+    def binaries(columns: list[int]) -> list[int]:
+        """The binary columns among what :meth:`select` returned."""
+        return columns
+
 
 class ReducedEncoding:
     """Continuous child indicators in a logarithmic SOS1: ceil(log2(k + 1)) binaries."""
@@ -80,6 +85,11 @@ class ReducedEncoding:
         aux[lam[chosen]] = value
         code = chosen + 1  # code(i) = i for the children i = 1..k
         bins[w] = [value * ((code >> bit) & 1) for bit in range(len(w))]
+
+    @staticmethod
+    def binaries(columns: tuple[list[int], list[int]]) -> list[int]:
+        """The binary columns among what :meth:`select` returned."""
+        return columns[1]
 
 
 #: The encodings by name; the first is the default (measured: docs/mip.md).
