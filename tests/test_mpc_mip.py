@@ -125,9 +125,10 @@ def test_timing_search_beats_the_fixed_timing_from_the_same_state():
     least as robust as the fixed-timing plan -- here strictly, by the robustness computed by
     hand from the knots (tests.test_loco_mpc._rho_by_hand, not the monitor) and by the
     monitor -- and its durations obey eq. 8 (T^0 within the step's remainder, T^1..T^N within
-    [T_min, T_max]) and are the ones the message records."""
-    fixed = StlMpc(backend="mip", options={"timing": "fixed"})
-    search = StlMpc(backend="mip", options={"timing": "search"})
+    [T_min, T_max]) and are the ones the message records. Both linearised once (the passes
+    at the plan are tested below)."""
+    fixed = StlMpc(backend="mip", options={"timing": "fixed", "relinearise": 0})
+    search = StlMpc(backend="mip", options={"timing": "search", "relinearise": 0})
     x, elapsed = _pushed_state(fixed.gait)
     a, b = fixed.solve(x, Stance.LEFT, elapsed), search.solve(x, Stance.LEFT, elapsed)
     assert a.spec == b.spec == "mpc"  # mpc_each cannot be met from there
@@ -144,9 +145,11 @@ def test_timing_search_beats_the_fixed_timing_from_the_same_state():
 
 def test_the_search_stopped_at_once_is_the_fixed_timing():
     """With a stop threshold every plan reaches (-inf) the search solves only the warm
-    start's timing: the same plan as the fixed timing (from ALIP's nominal timing)."""
-    fixed = StlMpc(backend="mip", options={"timing": "fixed"})
-    stopped = StlMpc(backend="mip", options={"timing": "search", "timing_stop": -np.inf})
+    start's timing: the same plan as the fixed timing (from ALIP's nominal timing), both
+    linearised once."""
+    fixed = StlMpc(backend="mip", options={"timing": "fixed", "relinearise": 0})
+    stopped = StlMpc(backend="mip", options={"timing": "search", "timing_stop": -np.inf,
+                                             "relinearise": 0})  # fmt: skip
     x, elapsed = _pushed_state(fixed.gait)
     a, b = fixed.solve(x, Stance.LEFT, elapsed), stopped.solve(x, Stance.LEFT, elapsed)
     np.testing.assert_allclose(b.T, a.T)
@@ -193,6 +196,24 @@ def test_retimed_plans_keep_the_footholds_and_obey_the_rom():
                                atol=1e-12)
 
 
+def test_relinearising_at_the_plan_reaches_a_plan_that_meets_the_spec():
+    """From the pushed state, durations fixed, the MILP linearised at ALIP's warm start plans
+    rho_check -2.72 (its tangents of sigma and zeta are far off at the plan); linearised again
+    at that plan -0.50, and once more +0.24 (measured): each pass at least as good by the
+    exact monitor, the last meeting the spec, so that no further pass runs; every plan a ROM
+    trajectory at its durations."""
+    rhos, passes = [], []
+    for n in (0, 1, 2, 3):
+        mpc = StlMpc(backend="mip", spec="mpc", options={"timing": "fixed", "relinearise": n})
+        x, elapsed = _pushed_state(mpc.gait)
+        plan = mpc.solve(x, Stance.LEFT, elapsed)
+        _assert_rom_plan(plan, mpc, x, elapsed)
+        rhos.append(plan.rho_check)
+        passes.append(plan.message.count("relinearised"))
+    assert rhos[0] < 0 < rhos[2] and rhos == sorted(rhos)
+    assert rhos[3] == rhos[2] and passes == [0, 1, 2, 2]
+
+
 def test_bad_timing_options_are_data_errors():
     from stlc.errors import DataError
 
@@ -200,6 +221,8 @@ def test_bad_timing_options_are_data_errors():
     for options, match in (({"timing": "free"}, "timing"), ({"T_offsets": ()}, "T_offsets"),
                            ({"T_offsets": (0.05, float("nan"))}, "T_offsets"),
                            ({"T_offsets": "x"}, "T_offsets"),
-                           ({"timing_stop": "high"}, "timing_stop")):  # fmt: skip
+                           ({"timing_stop": "high"}, "timing_stop"),
+                           ({"relinearise": -1}, "relinearise"),
+                           ({"relinearise": 1.5}, "relinearise")):  # fmt: skip
         with pytest.raises(DataError, match=match):
             StlMpc(backend="mip", options=options).solve(x, Stance.LEFT, elapsed)

@@ -50,7 +50,10 @@ Options (``StlMpc(options=...)``): ``timing`` (above), ``T0_offsets`` (default
 ``T0_OFFSETS``, the fixed timing's), ``T_offsets``, ``timing_stop`` (the search's), ``encoding``
 (``"standard"``/``"reduced"``), ``time_limit`` (s, per MILP), ``solver`` (default
 ``stlc.synth.mip.AUTO["l1"]``, SCIP: measured in docs/locomotion-mpc.md), ``solver_options``
-(default :data:`SCIP_OPTIONS` for SCIP; given, they replace it), ``trust``.
+(default :data:`SCIP_OPTIONS` for SCIP; given, they replace it), ``trust``, ``relinearise``
+(default :data:`RELINEARISE`: after the timing candidates, while the best plan violates the
+spec, it is solved again with the nonlinear predicates and the collision rows linearised at
+that plan instead of the warm start, up to that many times; 0: never).
 """
 
 from __future__ import annotations
@@ -112,7 +115,13 @@ TIMING_STOP: float | None = 0.0
 FREE = 1e6
 
 _OPTIONS = ("T0_offsets", "timing", "T_offsets", "timing_stop", "encoding", "time_limit",
-            "solver", "solver_options", "trust")  # fmt: skip
+            "solver", "solver_options", "trust", "relinearise")  # fmt: skip
+
+#: Sequential linear programming passes after the timing candidates (option ``relinearise``):
+#: while the best plan still violates the spec, its timing is solved again with the
+#: predicates linearised at that plan instead of the warm start (module docstring). Measured
+#: on the ROM grid (docs/locomotion-mpc.md).
+RELINEARISE = 2
 
 #: SCIP's settings for the MPC's re-solves (``solver_options`` replaces them): SCIP's
 #: easy-instance emphasis and no primal heuristics, as the MIP start (completed by an LP,
@@ -171,6 +180,11 @@ class Backend:
         default = SCIP_OPTIONS if self.solver == "SCIP" else {}
         self.solver_options = dict(options.get("solver_options", default))
         self.trust = options.get("trust", TRUST)
+        passes = options.get("relinearise", RELINEARISE)
+        if isinstance(passes, bool) or not isinstance(passes, int) or passes < 0:
+            raise DataError(f"option relinearise of the MIP MPC must be a whole number >= 0, "
+                            f"got {passes!r}")  # fmt: skip
+        self.passes = passes
         self.T_full = float(np.clip(problem.gait.T_nom, *problem.T_bounds))
         self.R = reset(np.eye(N_STATE)).T  # reset(x) = R x
         self.linear, self.lins = linear_predicates(problem.formula.node)
@@ -228,6 +242,7 @@ class Backend:
             for T0 in sorted({base, *(float(np.clip(base + d, *bounds0)) for d in self.offsets)}):
                 T = np.array([T0] + [self.T_full] * (self.S - 1))
                 search.add(*self._candidate(data, T))
+        self._relinearise(search, x, elapsed, origin, kept)
         message = "; ".join(search.messages)
         if search.plan is None:
             return Result(None, message)
@@ -268,6 +283,28 @@ class Backend:
                                                                        self.gait))  # fmt: skip
                 if search.add(plan, message, pruned=floor is not None and plan is None):
                     centre = T
+
+    def _relinearise(self, search: _Search, x: np.ndarray, elapsed: float, origin: np.ndarray,
+                     kept: float) -> None:  # fmt: skip
+        """Up to ``relinearise`` passes of sequential linear programming: while the incumbent
+        (better than the warm start) violates the spec, its timing solved again linearised
+        at the incumbent, which is its MIP start (and, in a search, its objective the floor);
+        a pass that does not improve the exact objective, or whose linearisation leaves the
+        program's big-M box, ends them."""
+        for _ in range(self.passes):
+            base = search.plan
+            if base is None or search.rho > 0 or kept > search.score:
+                return
+            data = _Data(x, elapsed, origin, base, base.signals())
+            ref = base.x.reshape(self.knots.n_knots, N_STATE)
+            assert self.program is not None
+            if not self.program.holds(x, ref, origin, data.at):
+                search.messages.append("relinearised: outside the program's box")
+                return
+            floor = search.bound() if self.search else None
+            plan, message = self._candidate(data, base.T, floor, start=base)
+            if not search.add(plan, f"relinearised {message}", pruned=plan is None):
+                return
 
     def _candidate(self, data: _Data, T: np.ndarray, floor: float | None = None,
                    start: LocoPlan | None = None) -> tuple[LocoPlan | None, str]:  # fmt: skip
