@@ -51,9 +51,10 @@ Options (``StlMpc(options=...)``): ``timing`` (above), ``T0_offsets`` (default
 (``"standard"``/``"reduced"``), ``time_limit`` (s, per MILP), ``solver`` (default
 ``stlc.synth.mip.AUTO["l1"]``, SCIP: measured in docs/locomotion-mpc.md), ``solver_options``
 (default :data:`SCIP_OPTIONS` for SCIP; given, they replace it), ``trust``, ``relinearise``
-(default :data:`RELINEARISE`: after the timing candidates, while the best plan violates the
-spec, it is solved again with the nonlinear predicates and the collision rows linearised at
-that plan instead of the warm start, up to that many times; 0: never).
+(default :data:`RELINEARISE`, on stones :data:`STONE_RELINEARISE`: after the timing
+candidates, while the best plan violates the spec, it is solved again with the nonlinear
+predicates and the collision rows linearised at that plan instead of the warm start, up to
+that many times; 0: never).
 """
 
 from __future__ import annotations
@@ -120,8 +121,11 @@ _OPTIONS = ("T0_offsets", "timing", "T_offsets", "timing_stop", "encoding", "tim
 #: Sequential linear programming passes after the timing candidates (option ``relinearise``):
 #: while the best plan still violates the spec, its timing is solved again with the
 #: predicates linearised at that plan instead of the warm start (module docstring). Measured
-#: on the ROM grid (docs/locomotion-mpc.md).
+#: on the ROM grid (docs/locomotion-mpc.md). On stepping stones none: the seeded stones walk
+#: (seed 0) kept every foothold on its stone without passes (min margin 0.08) and put one off
+#: with two (-0.36; with one its last keyframe left the region).
 RELINEARISE = 2
+STONE_RELINEARISE = 0
 
 #: SCIP's settings for the MPC's re-solves (``solver_options`` replaces them): SCIP's
 #: easy-instance emphasis and no primal heuristics, as the MIP start (completed by an LP,
@@ -180,7 +184,8 @@ class Backend:
         default = SCIP_OPTIONS if self.solver == "SCIP" else {}
         self.solver_options = dict(options.get("solver_options", default))
         self.trust = options.get("trust", TRUST)
-        passes = options.get("relinearise", RELINEARISE)
+        passes = options.get("relinearise",
+                             STONE_RELINEARISE if problem.on_stones else RELINEARISE)
         if isinstance(passes, bool) or not isinstance(passes, int) or passes < 0:
             raise DataError(f"option relinearise of the MIP MPC must be a whole number >= 0, "
                             f"got {passes!r}")  # fmt: skip
