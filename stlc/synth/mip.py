@@ -330,8 +330,8 @@ def solve(problem: PlanProblem) -> Plan:
     if kind == "none" and rho_start > floor:
         floor = rho_start - BOUND_SLACK * (1.0 + abs(rho_start))
     verbose = opts["verbose"]
-    ranks = {}
-    if opts["branching"] == "windows-first" and enc.binaries is not None:
+    ranks = {}  # SCIP's branching order (HiGHS takes none: not computed for it)
+    if opts["branching"] == "windows-first" and solver == "SCIP" and enc.binaries is not None:
         ranks = {enc.binaries: enc.priorities()}
 
     def attempt(rho_lb: float, label: str, time_limit: float | None) -> tuple[SolveOutcome, float]:
