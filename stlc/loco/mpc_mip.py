@@ -308,7 +308,8 @@ class Backend:
                 return
             floor = search.bound() if self.search else None
             plan, message = self._candidate(data, base.T, floor, start=base)
-            if not search.add(plan, f"relinearised {message}", pruned=plan is None):
+            pruned = floor is not None and plan is None
+            if not search.add(plan, f"relinearised {message}", pruned=pruned):
                 return
 
     def _candidate(self, data: _Data, T: np.ndarray, floor: float | None = None,
