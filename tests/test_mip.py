@@ -447,8 +447,11 @@ def test_a_kept_scip_model_solves_each_parameter_value_as_a_fresh_one(seed):
 
     kept_problem, keep = problem(P, q, e, w), KeptModel()
     for _ in range(4):
-        P.value, q.value = rng.normal(size=(2, 3)), rng.normal(size=2)
-        e.value, w.value = float(rng.uniform(-2, 2)), rng.uniform(0.1, 2.0, 4)
+        # feasible by construction (z = 1, y = y0), so that every round has an optimum
+        y0 = rng.uniform(-1, 1, 3)
+        P.value = rng.normal(size=(2, 3))
+        q.value = P.value @ y0 - 2 + rng.uniform(0, 1, 2)
+        e.value, w.value = float(y0.sum()), rng.uniform(0.1, 2.0, 4)
         out = run(kept_problem, "SCIP", keep=keep, start={z: np.ones(4)})
         fresh = problem(P.value, q.value, e.value, w.value)
         assert run(fresh, "SCIP").status == out.status == "optimal"
