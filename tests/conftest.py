@@ -7,12 +7,20 @@ caller has not set MENAGERIE_ROOT.
 Where the model cannot be had at all (offline, no local copy), the tests that load it are
 skipped with the loader's reason, unless ``STLC_REQUIRE_MODEL=1`` (which ``.ci/run`` sets, so
 that CI runs them all and fails loudly instead).
+
+Property tests draw fresh examples on every run; ``HYPOTHESIS_PROFILE=ci`` (``.ci/run`` sets it)
+derandomizes them, so that a landing is decided by the code and not by the draw (a random draw
+once failed CI on a test's own assumption; a failing example prints its seed either way).
 """
 
 import os
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+settings.register_profile("ci", derandomize=True)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
 
 _repo = Path(__file__).resolve().parents[1]
 # next to the checkout (CI, /work/main), or two levels up (a git worktree under /work/wt/)
