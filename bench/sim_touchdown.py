@@ -8,7 +8,11 @@ old stance foot's normal force at the switch, its remaining impulse
 switch lands from the measured v_lip ``--ahead`` later (past the ~30 ms double support): with
 the estimate's v_lip = (L_y, -L_x) / (m h), and with it corrected for the old foot's remaining
 load, v_lip - F_old ``--unload-time`` p_old / (m h) (p_old the old foot point, stance frame; a
-candidate cure, measured and not adopted: docs/sim-mpc.md).
+candidate cure, measured and not adopted: docs/sim-mpc.md). And what happens at the switch tick
+itself: the CoM's and the swing foot's vertical speed just before it, and the jump of v_lip when
+L is taken about the new foot instead of the old one, against the identity's (v_z / h) d (d the
+step, new foot minus old foot: L_new - L_old = m (p_old - p_new) x v_com, nonzero when the CoM
+moves vertically at the touchdown; the ROM's reset assumes v_lip continuous).
 
     PYTHONPATH=. python bench/sim_touchdown.py --controller rom-smooth-mpc --latency 0.07
     PYTHONPATH=. python bench/sim_touchdown.py --controller rom-smooth-mpc --latency 0.07 \\
@@ -54,7 +58,8 @@ def main() -> None:
         f_old, mh = est.foot_force[old], scene.robot.mass * gait.h
         corrected = est.v_lip[:2] - f_old * args.unload_time / mh * est.p_sw[:2]
         ticks.append((est.t, est.switched, f_old, est.p_com[:2].copy(), est.v_lip[:2].copy(),
-                      corrected, planned_end(est)))  # fmt: skip
+                      corrected, planned_end(est), est.v_com[2], est.v_sw[2],
+                      est.p_sw[:2].copy()))  # fmt: skip
 
     result = run_episode(config, hook=hook)
     print(f"{args.controller} at {args.latency} s, push {args.push}: {result.outcome.reason}")
@@ -62,8 +67,9 @@ def main() -> None:
     n, w = round(args.ahead / dt), gait.omega
     ratios, errors = [], []
     print(" switch (s) | - planned (ms) | F_old (N) | impulse / F_old (ms) | flow error v_lip, "
-          "corrected (mm/s)")
-    for i, (t, switched, f_old, p, v, v_c, _) in enumerate(ticks[: len(ticks) - n]):
+          "corrected (mm/s) | v_z CoM, foot (m/s) | jump of v_lip, (v_z / h) d (mm/s)")
+    jumps = []
+    for i, (t, switched, f_old, p, v, v_c, *_) in enumerate(ticks[: len(ticks) - n]):
         if not switched or t < args.settle or f_old <= 0.0:
             continue
         j = i
@@ -75,15 +81,24 @@ def main() -> None:
         err = [1e3 * (p * w * s + v0 * c - v1) for v0 in (v, v_c)]
         ratios.append(impulse / f_old)
         errors.append(np.abs(err))
-        late = 1e3 * (t - ticks[i - 1][6])
+        before = ticks[i - 1]
+        late = 1e3 * (t - before[6])
+        d = before[9]  # the swing foot point at the tick before the switch: the new foot
+        jump = 1e3 * (v - (before[4] + w**2 * before[3] * (t - before[0])))
+        identity = 1e3 * before[7] / gait.h * d
+        jumps.append((jump, identity))
         print(f" {t:10.3f} | {late:+14.0f} | {f_old:9.0f} | {1e3 * impulse / f_old:20.1f} | "
-              f"{np.round(err[0]).tolist()}, {np.round(err[1]).tolist()}")  # fmt: skip
+              f"{np.round(err[0]).tolist()}, {np.round(err[1]).tolist()} | "
+              f"{before[7]:+.3f}, {before[8]:+.3f} | "
+              f"{np.round(jump).tolist()}, {np.round(identity).tolist()}")  # fmt: skip
     if errors:
         e = np.mean(errors, axis=0)
         print(f"impulse / F_old: median {1e3 * np.median(ratios):.1f} ms "
               f"({1e3 * min(ratios):.1f}-{1e3 * max(ratios):.1f}); mean |flow error| (x, y) "
               f"with v_lip {np.round(e[0], 1).tolist()} mm/s, "
               f"corrected {np.round(e[1], 1).tolist()} mm/s")  # fmt: skip
+        miss = np.round(np.abs([j - i for j, i in jumps]).max(axis=0), 1).tolist()
+        print(f"jump of v_lip at the switch against (v_z / h) d: at most {miss} mm/s apart")
 
 
 if __name__ == "__main__":
