@@ -97,7 +97,7 @@ def main() -> None:
               f"({1e3 * min(ratios):.1f}-{1e3 * max(ratios):.1f}); mean |flow error| (x, y) "
               f"with v_lip {np.round(e[0], 1).tolist()} mm/s, "
               f"corrected {np.round(e[1], 1).tolist()} mm/s")  # fmt: skip
-        miss = np.round(np.abs([j - i for j, i in jumps]).max(axis=0), 1).tolist()
+        miss = np.round(np.abs([a - b for a, b in jumps]).max(axis=0), 1).tolist()
         print(f"jump of v_lip at the switch against (v_z / h) d: at most {miss} mm/s apart")
 
 
