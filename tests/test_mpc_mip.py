@@ -226,3 +226,30 @@ def test_bad_timing_options_are_data_errors():
                            ({"relinearise": 1.5}, "relinearise")):  # fmt: skip
         with pytest.raises(DataError, match=match):
             StlMpc(backend="mip", options=options).solve(x, Stance.LEFT, elapsed)
+
+
+def test_the_smooth_start_gives_the_mip_its_timing_and_is_never_beaten():
+    """StlMpc(smooth_start=True): the smooth MPC's plan from the same state is one of the MIP's
+    starts. From the pushed state the MIP alone (timing search) plans for `mpc` at rho_check
+    0.01 (measured); started from the smooth plan (0.98) at its durations, the MILP's plan is
+    at least as good by the exact objective (rho_check - L1 cost, the MIP backend's measure)
+    and by the robustness computed by hand from the knots, and it is a ROM trajectory at
+    those durations. The smooth backend cannot start from itself."""
+    from stlc.errors import DataError
+
+    alone = StlMpc(backend="mip", options={"timing": "search"})
+    hybrid = StlMpc(backend="mip", options={"timing": "search"}, smooth_start=True)
+    x, elapsed = _pushed_state(alone.gait)
+    a, b = alone.solve(x, Stance.LEFT, elapsed), hybrid.solve(x, Stance.LEFT, elapsed)
+    smooth = hybrid._smooth._prev
+    assert smooth is not None and smooth.planner == "smooth-start" and a.spec == b.spec
+    np.testing.assert_allclose(b.T[0], smooth.T[0], atol=1e-9)  # the search's start
+    backend = hybrid._backend(b.spec, Stance.LEFT)
+    assert backend._scored(b)[0] >= backend._scored(smooth)[0] - 1e-9
+    assert _rho_by_hand(b, b.spec) == pytest.approx(b.rho_check, abs=1e-9)
+    assert b.rho_check >= smooth.rho_check - 1e-9 and b.rho_check > a.rho_check + 0.5
+    _assert_rom_plan(b, hybrid, x, elapsed)
+    hybrid.reset()
+    assert hybrid._smooth._prev is None
+    with pytest.raises(DataError, match="smooth_start"):
+        StlMpc(backend="smooth", smooth_start=True)

@@ -101,6 +101,13 @@ class StlMpc:
     optimum near the start is not always better than the start). On the ROM grid with the
     MLPs it recovers 371 of 432 pushes (306 before the steered shift, 242 without keep; ALIP
     177; docs/sim-mpc.md).
+    ``smooth_start`` (MIP backend only): each solve first runs the smooth MPC of the same specs,
+    horizon, gait, collision function and stones (k, keep, sticky as given; its own warm
+    start) and adds its plan to the starts, so that the MIP linearises at it and takes its
+    step durations as the timing's start when it scores best: the NLP as the MILP's primal
+    heuristic for the durations it cannot choose. The MIP keeps its start when its MILPs do
+    not improve the exact objective, so the plan is never worse than the smooth one by that
+    measure (docs/locomotion-mpc.md measures it on the ROM grid).
     """
 
     def __init__(
@@ -126,6 +133,7 @@ class StlMpc:
         sensitivity: bool | str = False,
         sticky: bool = False,
         keep: bool = True,
+        smooth_start: bool = False,
     ) -> None:
         if backend not in BACKENDS:
             choices = ", ".join(BACKENDS)
@@ -178,6 +186,15 @@ class StlMpc:
         self._module = importlib.import_module(BACKENDS[backend])
         self._backends: dict[tuple[str, Stance], MpcBackend] = {}
         self._prev: LocoPlan | None = None
+        if smooth_start and backend == "smooth":
+            raise DataError("StlMpc: smooth_start is for the MIP backend (the smooth MPC would "
+                            "start from itself)")  # fmt: skip
+        self._smooth = StlMpc(
+            self.specs, "smooth", N=N, w=w, T_bounds=self.T_bounds, collision=collision,
+            eps=eps, collision_form=collision_form, gait=gait, margins=margins, stones=stones,
+            k=k, method=method, reach_margin=reach_margin, sticky=sticky, keep=keep,
+            name="smooth-start",
+        ) if smooth_start else None  # fmt: skip
 
     @property
     def formula(self) -> Formula:
@@ -206,6 +223,8 @@ class StlMpc:
     def reset(self) -> None:
         """Forget the previous plan (the warm start) before a new episode."""
         self._prev = None
+        if self._smooth is not None:
+            self._smooth.reset()
 
     def solve(
         self, x: np.ndarray, stance: Stance, elapsed: float, foot: np.ndarray | None = None
@@ -237,8 +256,9 @@ class StlMpc:
                 if shifted is not None and (not steer or self._collision_free(shifted)):
                     moved.append(dataclasses.replace(shifted, origin=origin))
                     cleared.append(steer)
-        alip = self.alip_guess(x, stance, elapsed, origin, bounds0)
-        starts = [*moved, alip]
+        starts = [*moved, self.alip_guess(x, stance, elapsed, origin, bounds0)]
+        if self._smooth is not None:
+            starts.append(self._smooth.solve(x, stance, elapsed, foot))
         chosen: LocoPlan | None = None
         messages = []
         same_step = prev is not None and prev.stance[0] is stance and elapsed > prev.elapsed
@@ -314,6 +334,8 @@ class StlMpc:
         for name in self.specs:
             for stance in Stance:
                 self._backend(name, stance)
+        if self._smooth is not None:
+            self._smooth.prepare()
 
     def _backend(self, name: str, stance: Stance) -> MpcBackend:
         backend = self._backends.get((name, stance))

@@ -22,14 +22,17 @@ from stlc.sweep.spec import EpisodeSpec, grid_specs
 from stlc.sweep.table import solve_stats
 
 
-def _stl_mpc(backend: str, **options: Any) -> Callable[..., Planner]:
+def _stl_mpc(backend: str, options: dict[str, Any] | None = None,
+             **defaults: Any) -> Callable[..., Planner]:  # fmt: skip
+    """A factory of StlMpc with the backend ``options`` and the keyword ``defaults``."""
+
     def make(collision: bool = False, **kw: Any) -> Planner:
         """``collision``: constraint (7) with the shipped self-collision MLPs."""
         from stlc.loco.collision import CollisionModel
         from stlc.loco.mpc import StlMpc
 
         return StlMpc(backend=backend, collision=CollisionModel.load() if collision else None,
-                      options=options, **kw)  # fmt: skip
+                      options=options, **{**defaults, **kw})  # fmt: skip
 
     return make
 
@@ -39,7 +42,8 @@ ROM_PLANNERS: dict[str, Callable[..., Planner]] = {
     "alip": RomAlipPlanner,
     "smooth-mpc": _stl_mpc("smooth"),
     "mip-mpc": _stl_mpc("mip"),
-    "mip-mpc-search": _stl_mpc("mip", timing="search"),
+    "mip-mpc-search": _stl_mpc("mip", {"timing": "search"}),
+    "mip-mpc-smooth-start": _stl_mpc("mip", {"timing": "search"}, smooth_start=True),
 }
 
 
