@@ -195,7 +195,8 @@ def test_the_rom_swing_foot_is_the_plans_own_path_in_a_steady_walk():
     where the executable reference (which starts and arrives at rest) has it, and the first plan
     of a step waits out the double support; a plan that moves the foothold by more than
     STEADY_MOVE ends that until the STEADY_AFTER-th touchdown after it: re-plans then start
-    from the reference, at once after a touchdown."""
+    from the reference. The first plan of a step waits out the double support throughout
+    (after pushes too); with steady=False it is made at once."""
     from stlc.loco.mpc import StlMpc
     from stlc.loco.rom import NominalGait, Stance, flow
     from stlc.sim import planners
@@ -222,12 +223,11 @@ def test_the_rom_swing_foot_is_the_plans_own_path_in_a_steady_walk():
     assert np.linalg.norm(pushed.footholds[0, :2] - ref.footholds[0, :2]) > planners.STEADY_MOVE
     planner.plan(_estimate(0.16, flow(x2, np.zeros(3), 0.04, mpc.gait)), pushed)
     np.testing.assert_allclose(seen[-1][6:9], pushed.swing.at(0.16)[0], atol=1e-12)
-    assert planner.after_touchdown == 0.0
+    assert planner.after_touchdown == planners.DOUBLE_SUPPORT  # the wait stays after pushes
     for _ in range(planners.STEADY_AFTER - 1):  # touchdowns: still from the reference
         planner.continuation(_estimate(0.4, x0))
-        assert planner.after_touchdown == 0.0
-    planner.continuation(_estimate(0.8, x0))
-    assert planner.after_touchdown == planners.DOUBLE_SUPPORT
+        assert planner.after_touchdown == planners.DOUBLE_SUPPORT
+    assert RomPlanner(mpc, mpc.gait, steady=False).after_touchdown == 0.0
 
 
 def test_a_kept_plan_keeps_the_reference_in_use():

@@ -40,8 +40,9 @@ REFINE_SKIP = (0.001, 0.001)
 STEADY_MOVE = 0.025
 STEADY_AFTER = 2
 
-#: In a steady walk, the first plan of a step waits this long (s) after the touchdown: the old
-#: stance foot's double support (:class:`RomPlanner`).
+#: The first plan of a step waits this long (s) after the touchdown, in the steady walk and
+#: after pushes alike (``steady=True``): the old stance foot's double support
+#: (:class:`RomPlanner`).
 DOUBLE_SUPPORT = 0.03
 
 
@@ -71,11 +72,14 @@ class RomPlanner:
     the reference lags the plan's path by far more than the shaping (the foot reached a pushed
     foothold 27 ms late) and the reaction must not wait, so a plan that moves the foothold by
     more than :data:`STEADY_MOVE` ends the steady walk until the :data:`STEADY_AFTER`-th
-    touchdown after it: re-plans then start from the reference, at once after a touchdown, as
-    before (the s = 0.5 row at 70 ms: 25 of 108 recovered against 26 before).
-    ``steady=False`` re-plans that way always (measured on stones, docs/sim-mpc.md: with the
-    steady walk seed 0's 6 s walk keeps every foothold on its stone, without it three leave
-    theirs).
+    touchdown after it: re-plans then start from the reference (the s = 0.5 row at 70 ms: 25
+    of 108 recovered against 26 before). The first plan of a step still waits out the double
+    support then: a plan made at the switch reads a state the old stance foot has yet to push
+    (docs/sim-mpc.md, "The step's first plan after the double support": 108 of the 432 grid
+    pushes recovered against 98, 68 of 200 random ones against 61).
+    ``steady=False`` re-plans from the reference always, at once after a touchdown (measured
+    on stones, docs/sim-mpc.md: with the steady walk seed 0's 6 s walk keeps every foothold on
+    its stone, without it three leave theirs).
 
     Between plans, :meth:`refine` moves the plan in use to the state measured now by the
     plan's own first-order sensitivity (:func:`stlc.loco.warm_start.refined`, when the planner
@@ -140,9 +144,9 @@ class RomPlanner:
     @property
     def after_touchdown(self) -> float:
         """Seconds after a touchdown before the first plan of the new step (read by
-        :class:`stlc.sim.schedule.PlanSchedule`): :data:`DOUBLE_SUPPORT` in a steady walk, at
-        once otherwise."""
-        return DOUBLE_SUPPORT if self._steady else 0.0
+        :class:`stlc.sim.schedule.PlanSchedule`): :data:`DOUBLE_SUPPORT`, at once with
+        ``steady=False``."""
+        return DOUBLE_SUPPORT if self.steadies else 0.0
 
     def refine(self, est: RomEstimate, current: GaitReference) -> GaitReference | None:
         """The reference in use, ``current``, moved to the state measured now (see the class

@@ -9,7 +9,7 @@ latest state as soon as a solve has finished):
   seconds (reproducible runs; sweeps use it). A plan cannot be used before it exists;
 - the next plan starts as soon as the last one has arrived, but not more often than every
   ``period`` seconds (200 Hz), and at once after a touchdown (or the planner's
-  ``after_touchdown`` seconds later, when it has one: the ROM planners in a steady walk wait
+  ``after_touchdown`` seconds later, when it has one: the ROM planners on flat ground wait
   out the double support, :class:`stlc.sim.planners.RomPlanner`);
 - no plan is started in the last ``freeze`` seconds before the touchdown of the reference in
   use (the foot is landing), and a solve still running at a touchdown is abandoned there (a
