@@ -106,8 +106,7 @@ class StlMpc:
     start) and adds its plan to the starts, so that the MIP linearises at it and takes its
     step durations as the timing's start when it scores best: the NLP as the MILP's primal
     heuristic for the durations it cannot choose. The MIP keeps its start when its MILPs do
-    not improve the exact objective, so the plan is never worse than the smooth one by that
-    measure (docs/locomotion-mpc.md measures it on the ROM grid).
+    not improve the exact objective (docs/locomotion-mpc.md measures it on the ROM grid).
     """
 
     def __init__(
