@@ -253,8 +253,9 @@ def test_ctrl_c_during_a_mip_solve_exits_at_once(solver):
 
 @pytest.mark.slow
 def test_ctrl_c_during_an_ipopt_solve_exits_at_once():
-    # horizon 100: imports and about 7 s to build, then a minute in IPOPT
-    code, waited, err = _interrupt(["plan", BENCH / "reach_avoid.toml", "--horizon", 100,
+    # horizon 150: imports and ~9 s to build, then ~50 s of CPU in IPOPT (at horizon 100 the
+    # whole command took 9.5 s of CPU on one run: the solve had ended before the signal)
+    code, waited, err = _interrupt(["plan", BENCH / "reach_avoid.toml", "--horizon", 150,
                                     "--backend", "smooth"], 20)  # fmt: skip
     assert code == 130 and waited < 2, err
     line = err.strip()
