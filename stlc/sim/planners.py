@@ -10,7 +10,8 @@ plans reach the controller is :class:`stlc.sim.schedule.PlanSchedule`'s rule. Th
   :class:`RomPlanner`, which feeds any :class:`stlc.loco.plan.Planner` (the STL-MPC included)
   the estimated ROM state and turns its :class:`~stlc.loco.plan.LocoPlan` into a reference;
 - ``rom-smooth-mpc``, ``rom-mip-mpc``: the STL-MPC (:class:`stlc.loco.mpc.StlMpc`) the same
-  way.
+  way; ``rom-mip-mpc-smooth-start``: the MIP one started from the smooth plan
+  (``StlMpc(smooth_start=True)``).
 """
 
 from __future__ import annotations
@@ -213,7 +214,8 @@ class RomPlanner:
 SIM_SHARPNESS = 5.0
 
 
-def _stl_mpc(backend: str) -> Callable[[GaitParams, tuple[float, float]], RomPlanner]:
+def _stl_mpc(backend: str, **defaults: Any) -> Callable[[GaitParams, tuple[float, float]],
+                                                       RomPlanner]:  # fmt: skip
     """The STL-MPC (stlc.loco.mpc) through RomPlanner, with the self-collision constraint (7)
     of the shipped MLPs (eps = 0.03 m), the smooth robustness at :data:`SIM_SHARPNESS` and a
     sticky spec chain (``StlMpc(sticky=True)``: after a push, a step whose chain fell to the
@@ -225,7 +227,8 @@ def _stl_mpc(backend: str) -> Callable[[GaitParams, tuple[float, float]], RomPla
     state, as ALIP's does, until a re-solve retimes it), and without ``keep`` (on the robot
     at 70 ms it recovers no more pushes, and the 20 s walk's steps spread by 2.3 cm with it);
     its nominal gait (the Riemannian region's centre) walks at the commanded forward speed;
-    ``stones`` (world frame) switch it to the stones specs (StlMpc's defaults otherwise)."""
+    ``stones`` (world frame) switch it to the stones specs (StlMpc's defaults otherwise);
+    ``defaults``: further StlMpc keywords (``smooth_start`` for the MIP)."""
 
     def make(gait: GaitParams, v: tuple[float, float], stones: Any = None) -> RomPlanner:
         from stlc.loco.collision import CollisionModel
@@ -235,7 +238,7 @@ def _stl_mpc(backend: str) -> Callable[[GaitParams, tuple[float, float]], RomPla
         flat = ({"k": SIM_SHARPNESS, "sensitivity": "held", "sticky": True}
                 if stones is None else {})  # fmt: skip
         mpc = StlMpc(backend=backend, gait=walking, collision=CollisionModel.load(),
-                     stones=stones, keep=False, **flat)  # fmt: skip
+                     stones=stones, keep=False, **flat, **defaults)  # fmt: skip
         return RomPlanner(mpc, gait, refine=stones is None)
 
     return make
@@ -248,4 +251,5 @@ PLANNERS: dict[str, Callable[..., ReferencePlanner]] = {
     "rom-alip": lambda gait, v: RomPlanner(rom_alip.RomAlipPlanner(gait=gait, v_des=v), gait),
     "rom-smooth-mpc": _stl_mpc("smooth"),
     "rom-mip-mpc": _stl_mpc("mip"),
+    "rom-mip-mpc-smooth-start": _stl_mpc("mip", smooth_start=True),
 }
