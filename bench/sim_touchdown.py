@@ -22,6 +22,7 @@ moves vertically at the touchdown; the ROM's reset assumes v_lip continuous).
 from __future__ import annotations
 
 import argparse
+from typing import NamedTuple
 
 import numpy as np
 
@@ -30,6 +31,21 @@ from stlc.loco.push import Push
 from stlc.loco.rom import Stance
 from stlc.sim.episode import EpisodeConfig, run_episode
 from stlc.sim.schedule import parse_latency
+
+
+class Tick(NamedTuple):
+    """What the bench keeps of one control tick (stance frame)."""
+
+    t: float
+    switched: bool
+    f_old: float  # the old stance foot's normal force (N)
+    p_com: np.ndarray  # (x, y)
+    v_lip: np.ndarray
+    corrected: np.ndarray  # v_lip corrected for the old foot's remaining load
+    planned_end: float  # the reference's touchdown time
+    v_com_z: float
+    v_sw_z: float
+    p_sw: np.ndarray  # (x, y): at the tick before a switch, the new foot
 
 
 def main() -> None:
@@ -46,7 +62,7 @@ def main() -> None:
     config = EpisodeConfig(controller=args.controller, duration=args.duration, speed=0.3,
                            latency=args.latency, push=args.push, push_after=2.0)  # fmt: skip
     gait = config.gait(1.0)
-    ticks: list[tuple] = []
+    ticks: list[Tick] = []
 
     def planned_end(est):  # the reference's touchdown time (the clock's step duration)
         if est.phase <= 0.0:
@@ -57,39 +73,39 @@ def main() -> None:
         old = "right" if est.stance is Stance.LEFT else "left"
         f_old, mh = est.foot_force[old], scene.robot.mass * gait.h
         corrected = est.v_lip[:2] - f_old * args.unload_time / mh * est.p_sw[:2]
-        ticks.append((est.t, est.switched, f_old, est.p_com[:2].copy(), est.v_lip[:2].copy(),
-                      corrected, planned_end(est), est.v_com[2], est.v_sw[2],
-                      est.p_sw[:2].copy()))  # fmt: skip
+        ticks.append(Tick(est.t, est.switched, f_old, est.p_com[:2].copy(), est.v_lip[:2].copy(),
+                          corrected, planned_end(est), est.v_com[2], est.v_sw[2],
+                          est.p_sw[:2].copy()))  # fmt: skip
 
     result = run_episode(config, hook=hook)
     print(f"{args.controller} at {args.latency} s, push {args.push}: {result.outcome.reason}")
-    dt = float(np.median(np.diff([k[0] for k in ticks])))
+    dt = float(np.median(np.diff([k.t for k in ticks])))
     n, w = round(args.ahead / dt), gait.omega
     ratios, errors = [], []
     print(" switch (s) | - planned (ms) | F_old (N) | impulse / F_old (ms) | flow error v_lip, "
           "corrected (mm/s) | v_z CoM, foot (m/s) | jump of v_lip, (v_z / h) d (mm/s)")
     jumps = []
-    for i, (t, switched, f_old, p, v, v_c, *_) in enumerate(ticks[: len(ticks) - n]):
-        if not switched or t < args.settle or f_old <= 0.0:
+    for i, tick in enumerate(ticks[: len(ticks) - n]):
+        t, f_old, p, v = tick.t, tick.f_old, tick.p_com, tick.v_lip
+        if not tick.switched or t < args.settle or f_old <= 0.0:
             continue
         j = i
-        while j < len(ticks) and ticks[j][2] > 0.0:
+        while j < len(ticks) and ticks[j].f_old > 0.0:
             j += 1
-        impulse = dt * sum(k[2] for k in ticks[i:j])
-        t1, v1 = ticks[i + n][0], ticks[i + n][4]
+        impulse = dt * sum(k.f_old for k in ticks[i:j])
+        t1, v1 = ticks[i + n].t, ticks[i + n].v_lip
         s, c = np.sinh(w * (t1 - t)), np.cosh(w * (t1 - t))  # the LIPM flow of (p, v0)
-        err = [1e3 * (p * w * s + v0 * c - v1) for v0 in (v, v_c)]
+        err = [1e3 * (p * w * s + v0 * c - v1) for v0 in (v, tick.corrected)]
         ratios.append(impulse / f_old)
         errors.append(np.abs(err))
         before = ticks[i - 1]
-        late = 1e3 * (t - before[6])
-        d = before[9]  # the swing foot point at the tick before the switch: the new foot
-        jump = 1e3 * (v - (before[4] + w**2 * before[3] * (t - before[0])))
-        identity = 1e3 * before[7] / gait.h * d
+        late = 1e3 * (t - before.planned_end)
+        jump = 1e3 * (v - (before.v_lip + w**2 * before.p_com * (t - before.t)))
+        identity = 1e3 * before.v_com_z / gait.h * before.p_sw  # d: the new foot
         jumps.append((jump, identity))
         print(f" {t:10.3f} | {late:+14.0f} | {f_old:9.0f} | {1e3 * impulse / f_old:20.1f} | "
               f"{np.round(err[0]).tolist()}, {np.round(err[1]).tolist()} | "
-              f"{before[7]:+.3f}, {before[8]:+.3f} | "
+              f"{before.v_com_z:+.3f}, {before.v_sw_z:+.3f} | "
               f"{np.round(jump).tolist()}, {np.round(identity).tolist()}")  # fmt: skip
     if errors:
         e = np.mean(errors, axis=0)
