@@ -491,6 +491,48 @@ def test_one_plan_puts_both_footholds_on_stones():
     assert phi.robustness(plan.signals()) == pytest.approx(stones.margin(feet).min(), abs=1e-9)
 
 
+def _gap_field(dx: float) -> Stones:
+    """A stone under the right foot at (0, -0.15) and the next two footholds' stones ``dx``
+    beyond the nominal gait's: the keyframe and the stones cannot both be met."""
+    return Stones(x=np.array([0.0, 0.13 + dx, 0.26 + dx]), y=np.array([-0.15, 0.15, -0.15]),
+                  yaw=np.zeros(3), hx=np.full(3, 0.07), hy=np.full(3, 0.06))  # fmt: skip
+
+
+@pytest.mark.parametrize("backend", ["smooth", "mip"])
+def test_on_stones_the_footholds_are_a_constraint_not_a_trade(backend):
+    """Where the spec cannot be met, the least-violating plan of phi_stones would trade the
+    footholds' stone margins against the keyframe (the same program without the required
+    spec puts both feet off, by Stones.margin); the MPC's plan keeps both on their stones (by
+    Stones.margin and the monitor) and violates the keyframe instead."""
+    stones, start, x = _gap_field(0.25), np.array([0.0, -0.15, 0.0]), NOM.state(Stance.RIGHT, 0.0)
+    mpc = StlMpc(backend=backend, stones=stones)
+    plan = mpc.solve(x, Stance.RIGHT, 0.0, foot=start)
+    assert plan.ok and plan.rho_check < 0  # the spec is not met ...
+    feet = (plan.origin + plan.footholds)[1:]
+    assert stones.margin(feet).min() >= -1e-6  # ... but every foothold is on a stone
+    phi = load_specs().formula("stones", **spec_params(GAIT, BOX, mpc.N, stones))
+    assert phi.robustness(plan.signals()) == pytest.approx(stones.margin(feet).min(), abs=1e-6)
+    bounds0 = first_step_bounds(0.0, GAIT, mpc.T_bounds)
+    free = mpc._module.Backend(dataclasses.replace(mpc.problem(mpc.specs[-1], Stance.RIGHT),
+                                                   required=None))  # fmt: skip
+    guess = mpc.alip_guess(x, Stance.RIGHT, 0.0, start, bounds0)
+    traded = free.solve(x, 0.0, start, guess, bounds0, False).plan
+    assert stones.margin((start + traded.footholds)[1:]).max() < 0
+
+
+@pytest.mark.parametrize("backend", ["smooth", "mip"])
+def test_with_no_stone_in_reach_the_solve_falls_back(backend):
+    """No stone the next footholds can reach (none under the stance foot either): no plan
+    meets the required spec, every solve of the chain fails and the MPC falls back (its
+    previous plan shifted; here, with none, ALIP's), said so in the plan."""
+    stones = dataclasses.replace(_gap_field(0.0), x=np.array([0.5, 0.63, 0.76]))
+    mpc = StlMpc(backend=backend, stones=stones)
+    plan = mpc.solve(NOM.state(Stance.RIGHT, 0.0), Stance.RIGHT, 0.0, foot=np.zeros(3))
+    assert plan.status == "fallback" and not plan.ok
+    assert all(name in plan.message for name in mpc.specs)
+    assert stones.margin((plan.origin + plan.footholds)[1:]).max() < 0
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("backend", ["smooth", "mip"])
 def test_stepping_stone_walk(backend):

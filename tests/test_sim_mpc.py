@@ -43,7 +43,7 @@ def test_the_stl_mpc_walks_on_stones_in_mujoco():
 
 @pytest.mark.slow
 def test_a_push_on_stones_is_recovered_with_crossed_legs():
-    """Fig. 7b in MuJoCo (`stlc sim --stones 2 --stone-layout lattice --push 240@60:0.5`):
+    """Fig. 7b in MuJoCo (`stlc sim --stones 0 --stone-layout lattice --push 240@60:0.5`):
     pushed toward its left in left stance, the robot puts its right foot down to the left of
     the left one, walks on to the end and keeps every foothold on a stone (each foothold's own
     margin, not the verdict's)."""
@@ -51,7 +51,7 @@ def test_a_push_on_stones_is_recovered_with_crossed_legs():
     from stlc.loco.rom import Stance
 
     r = run_episode(EpisodeConfig(controller="rom-smooth-mpc", duration=6.0, speed=0.3,
-                                  stones=2, stone_layout="lattice", latency=0.03,
+                                  stones=0, stone_layout="lattice", latency=0.03,
                                   push=Push.parse("240@60:0.5"), push_after=2.0,
                                   stop_when_decided=True))  # fmt: skip
     assert r.outcome.kind == "recovered", r.outcome.reason

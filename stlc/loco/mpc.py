@@ -50,7 +50,13 @@ import numpy as np
 from stlc.errors import DataError
 from stlc.formula import Formula
 from stlc.loco.alip import RomAlipPlanner
-from stlc.loco.mpc_problem import COLLISION_TOL, SENSITIVITIES, MpcBackend, MpcProblem
+from stlc.loco.mpc_problem import (
+    COLLISION_TOL,
+    SENSITIVITIES,
+    MpcBackend,
+    MpcProblem,
+    meets_required,
+)
 from stlc.loco.plan import LocoPlan
 from stlc.loco.riemannian import Margins, RiemannianBox
 from stlc.loco.rom import N_STATE, GaitParams, Stance, reset
@@ -76,7 +82,10 @@ class StlMpc:
     :data:`~stlc.loco.specs.DEFAULT_SPECS`, or :data:`~stlc.loco.specs.STONE_SPECS` when
     ``stones`` are given): each solve plans for the first, and moves on to the next only when
     the plan for the current one does not satisfy it (rho_check <= 0), so the plan is for the
-    strongest spec that could be met, or the least-violating plan of the last. ``N`` steps
+    strongest spec that could be met, or the least-violating plan of the last; with
+    ``stones`` every solve also requires the footholds on stones (``stones.stl``'s ``stones``
+    >= 0 a constraint, :attr:`MpcProblem.required`), so a least-violating plan violates the
+    keyframe, never a stone (a solve that cannot keep them fails: the fallback). ``N`` steps
     after the current one, ``knots`` per step (default ``gait.knots``), ``w`` the input weight
     of eq. 4, ``T_bounds`` (T_min, T_max) (default the gait's). ``collision`` is any function
     g(x) -> vector of distances (CasADi-callable on a 9-vector state of a LEFT-stance step;
@@ -161,6 +170,9 @@ class StlMpc:
             name: bind_spec(name, gait, self.box, self.N, stones, reach_margin)
             for name in self.specs
         }
+        # on stones the footholds' stones are a constraint of every solve (MpcProblem.required)
+        self.required = (None if stones is None else
+                         bind_spec("stones", gait, self.box, self.N, stones, reach_margin))
         if collision_form not in COLLISION_FORMS:
             raise DataError(f"StlMpc: collision_form must be one of {', '.join(COLLISION_FORMS)}, "
                             f"got {collision_form!r}")  # fmt: skip
@@ -215,6 +227,7 @@ class StlMpc:
             method=self.method,
             options=self.options,
             on_stones=self.stones is not None,
+            required=self.required,
             sensitivity=self.sensitivity,
         )
 
@@ -285,8 +298,8 @@ class StlMpc:
             plan = dataclasses.replace(plan, rho_check=self.check(plan, formula))
             better = [i for i in np.argsort(scores[: len(moved)])[::-1]
                       if scores[i] > plan.rho_check] if self.keep else []  # fmt: skip
-            kept = next((i for i in better if cleared[i] or self._collision_free(moved[i])),
-                        None)  # fmt: skip
+            kept = next((i for i in better if (cleared[i] or self._collision_free(moved[i]))
+                         and meets_required(moved[i], self.required)), None)  # fmt: skip
             if kept is not None:
                 plan = dataclasses.replace(moved[kept], status="kept", planner=self.name,
                                            spec=name, rho_check=scores[kept])  # fmt: skip

@@ -72,7 +72,7 @@ from stlc.backends.linearize import linearize
 from stlc.backends.mip import compile_mip
 from stlc.core import Expr, Node, Num, Pred, Signal, affine_form, formula_signals, signals_of
 from stlc.errors import DataError
-from stlc.loco.mpc_problem import MpcProblem, Result
+from stlc.loco.mpc_problem import MpcProblem, Result, meets_required
 from stlc.loco.plan import LocoPlan
 from stlc.loco.rom import N_INPUT, N_STATE, Y_NAMES, discrete_matrices, mirror, reset
 from stlc.loco.transcription import CollisionLinearisation
@@ -193,6 +193,10 @@ class Backend:
         self.T_full = float(np.clip(problem.gait.T_nom, *problem.T_bounds))
         self.R = reset(np.eye(N_STATE)).T  # reset(x) = R x
         self.linear, self.lins = linear_predicates(problem.formula.node)
+        self.required = None if problem.required is None else problem.required.node
+        if self.required is not None and linear_predicates(self.required)[1]:
+            raise DataError(f"the MIP MPC's required spec '{problem.required.name}' must be "
+                            "affine in the signals")  # fmt: skip
         self.program: Program | None = None
         #: the data the program was built from (a snapshot leaves the program out and keeps
         #: this: the restored backend rebuilds the same program)
@@ -237,7 +241,7 @@ class Backend:
             self.builds += 1
         self.timings = {"build": t1 - t0 + time.perf_counter() - t2, "parameters": t2 - t1}
         kept, kept_rho = self._scored(guess)
-        if not self._collision_free(guess):
+        if not self._collision_free(guess) or not meets_required(guess, self.problem.required):
             kept = -np.inf
         search = _Search(self._scored, kept, kept_rho)
         if self.search:
@@ -555,6 +559,11 @@ class Program:
         self.bounds = bounds
         self.enc = compile_mip(b.linear, self.used, encoding=b.encoding,
                                bounds={s: bounds[s] for s in used})  # fmt: skip
+        if b.required is not None:  # a spec every plan meets: robustness >= 0, a constraint
+            needs = formula_signals(b.required)
+            req = compile_mip(b.required, {s: signals[s] for s in needs}, encoding=b.encoding,
+                              bounds={s: bounds[s] for s in needs})  # fmt: skip
+            cons += [*req.constraints, req.rho >= 0]
         value = self.enc.rho - b._cost(U, lambda e: cp.sum(cp.abs(e)))
         self.floor = None
         if b.search:  # the incumbent's bound on the objective (Backend.solve)

@@ -57,6 +57,12 @@ class MpcProblem:
     """The backend's own options."""
     on_stones: bool = False
     """Whether the specs place the footholds on stepping stones."""
+    required: Formula | None = None
+    """A bound spec every plan must meet: its robustness >= 0 is a constraint of the program,
+    not a term of the objective (on stones, StlMpc's ``stones``: a foot off its stone is a
+    fall, not a violation to trade against the keyframe's). When no plan meets it the solve
+    fails (the MPC then falls back to its previous plan, shifted: measured on stones in MuJoCo,
+    the least-violating plan instead walked worse; docs/sim-mpc.md). None: no such spec."""
     sensitivity: str | None = None
     """Whether each plan carries its sensitivity to the measured state (smooth backend; ~6 ms
     a solve, read only by a loop that refines late plans): None, ``"free"`` (every variable
@@ -70,6 +76,12 @@ class MpcProblem:
     def check(self, plan: LocoPlan) -> float:
         """The exact monitor's robustness of the spec on a plan."""
         return plan.robustness(self.formula)
+
+
+def meets_required(plan: LocoPlan, required: Formula | None) -> bool:
+    """Whether a plan meets a required spec (:attr:`MpcProblem.required`) by the exact
+    monitor; always when there is none."""
+    return required is None or plan.robustness(required) >= 0
 
 
 @dataclass

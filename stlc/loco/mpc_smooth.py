@@ -4,10 +4,11 @@ Decision variables: every knot state x^j_k (k = 0..K, j = 0..N), every input u^j
 step durations T^j. Constraints: the initial state, the Taylor dynamics (eq. 5, bilinear in
 T), the reset maps (eq. 6), the guard and the swing-height profile (eq. 9 and the module
 docstring of :mod:`stlc.loco.mpc`), the collision function (eq. 7) when given, the duration
-bounds (eq. 8, as variable bounds). Objective: w sum ||u||^2 - rho~, with rho~ the smooth
-robustness of the MPC's bound formula on the knot signal, its windows over the whole horizon
-lifted (``stlc.backends.smooth.compile_smooth_lifted``: one more variable and one sparse
-equality each, so that the Hessian is not dense over all knots).
+bounds (eq. 8, as variable bounds), and the smooth robustness of a required spec >= 0 when
+there is one (``MpcProblem.required``: on stones, every foothold on a stone). Objective: w sum
+||u||^2 - rho~, with rho~ the smooth robustness of the MPC's bound formula on the knot signal,
+its windows over the whole horizon lifted (``stlc.backends.smooth.compile_smooth_lifted``: one
+more variable and one sparse equality each, so that the Hessian is not dense over all knots).
 
 Constraint (7) comes in two forms (``MpcProblem.collision_form``):
 
@@ -154,22 +155,26 @@ class Backend:
                 ineq.append(g0[:, i] + ca.mtimes(J, xk(j, k) - xbar[:, i]) - problem.eps)
             lin_p = [ca.vec(g0), ca.vec(jac), ca.vec(xbar)]
         signals = knots.signals(X.T, U.T, self.legs, origin)
-        used = {s: signals[s] for s in formula.signals if s in signals}
         t = time.perf_counter()
-        lifted = compile_smooth_lifted(formula, used, method=problem.method, k=sharp)
-        if lifted.rho.is_constant():
+        specs = (formula,) if problem.required is None else (formula, problem.required)
+        lifted = [compile_smooth_lifted(f, {s: signals[s] for s in f.signals if s in signals},
+                                        method=problem.method, k=sharp) for f in specs]  # fmt: skip
+        if lifted[0].rho.is_constant():
             raise DataError(f"spec '{formula.name}' has a constant robustness")
-        rho = ca.cse(lifted.rho)
+        rho = ca.cse(lifted[0].rho)
         self.compile_time = time.perf_counter() - t
         base = ca.vertcat(ca.vec(X), ca.vec(U), T)
         self.n_base = base.numel()
-        w = ca.vertcat(base, lifted.variables)
+        w = ca.vertcat(base, *(f.variables for f in lifted))
         p = ca.vertcat(x0, elapsed, origin, sharp, *lin_p)
-        eq.append(lifted.constraints)
-        G = ca.vertcat(*eq, *ineq)
+        eq.extend(f.constraints for f in lifted)
+        # the rows always in: the equalities, then the required spec's robustness >= 0; then
+        # the rows of (7)
+        always = [*eq, *(f.rho for f in lifted[1:])]
+        G = ca.vertcat(*always, *ineq)
         n_eq = sum(e.numel() for e in eq)
-        self.n_eq = n_eq
-        self.lbg = np.concatenate([np.zeros(n_eq), np.zeros(G.numel() - n_eq)])
+        self.n_eq, self.n_always = n_eq, n_eq + len(lifted) - 1
+        self.lbg = np.zeros(G.numel())
         self.ubg = np.concatenate([np.zeros(n_eq), np.full(G.numel() - n_eq, np.inf)])
         self.n_w = w.numel()
         objective = problem.w * ca.sumsqr(U) - rho
@@ -183,14 +188,14 @@ class Backend:
         full = ipopt.nlpsol("stl_mpc", {"x": w, "p": p, "f": objective, "g": G}, options)
         self._nlps = {True: full, False: full}
         if self.lin is not None:
-            free = {"x": w, "p": p, "f": objective, "g": ca.vertcat(*eq)}
+            free = {"x": w, "p": p, "f": objective, "g": ca.vertcat(*always)}
             self._nlps[False] = ipopt.nlpsol("stl_mpc_free", free, options)
         self.rho_fn = ca.Function("rho", [w, p], [rho])
         held = self.n_base - T.numel() if problem.sensitivity == "held" else None
         self._sensitivity = (_Sensitivity(w, p, objective, G, x0, n_eq, self.n_base, held)
                              if problem.sensitivity else None)  # fmt: skip
         # the lifted variables' values at a point of the base variables (a consistent start)
-        self.lift_fn = ca.Function("lift", [base, p], [lifted.values])
+        self.lift_fn = ca.Function("lift", [base, p], [ca.vertcat(*(f.values for f in lifted))])
         self.sizes = {
             "variables": int(w.numel()),
             "constraints": int(G.numel()),
@@ -240,11 +245,11 @@ class Backend:
         messages = []
         for attempt in range(RELINEARISATIONS + 1 if self.lin is not None else 1):
             p, lbg = self._params(head, self.k, at)
-            rows = bool(np.isfinite(lbg[self.n_eq:]).any())
+            rows = bool(np.isfinite(lbg[self.n_always:]).any())
             args = {"x0": self._start(base, p), "p": p, "lbx": lbx, "ubx": ubx,
                     "lbg": lbg, "ubg": self.ubg}  # fmt: skip
             if not rows:
-                args["lbg"], args["ubg"] = lbg[: self.n_eq], self.ubg[: self.n_eq]
+                args["lbg"], args["ubg"] = lbg[: self.n_always], self.ubg[: self.n_always]
             if self._lam is not None and (continuing or attempt > 0):
                 args["lam_x0"], args["lam_g0"] = self._lam[0], self._lam[1][: args["lbg"].size]
             sol, kept, message = self._run(args, rows)
@@ -291,7 +296,7 @@ class Backend:
         p = np.concatenate([head, [k], values.reshape(-1), jac.transpose(0, 2, 1).reshape(-1),
                             xbar.reshape(-1)])  # fmt: skip
         lbg = self.lbg.copy()
-        lbg[self.n_eq:][values.reshape(-1) - self.eps > FAR] = -np.inf
+        lbg[self.n_always:][values.reshape(-1) - self.eps > FAR] = -np.inf
         return p, lbg
 
     def _violation(self, xs: np.ndarray) -> float:
