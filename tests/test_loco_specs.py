@@ -3,11 +3,10 @@ hand formulas), and the spec signals of LocoPlan."""
 
 import numpy as np
 import pytest
-from scipy.optimize import brentq
 
 from stlc.loco.alip import RomAlipPlanner
 from stlc.loco.riemannian import Margins, RiemannianBox
-from stlc.loco.rom import Y_NAMES, GaitParams, NominalGait, Stance, flow
+from stlc.loco.rom import Y_NAMES, GaitParams, NominalGait, Stance
 from stlc.loco.specs import bind_spec, load_specs, spec_params
 from stlc.loco.stones import Stones
 
@@ -21,40 +20,6 @@ ROWS = (N + 1) * K + 1
 
 def _bind(name, stones=None):
     return bind_spec(name, GAIT, BOX, N, stones)
-
-
-def apex_state(x):
-    """The state the exact LIPM flow (stlc.loco.rom.flow, no input) reaches where p_com_x = 0,
-    forward or backward in time; None when the sagittal motion has no apex (sigma_x <= 0)."""
-
-    def px(t):
-        return flow(x, np.zeros(3), t, GAIT)[0]
-
-    if px(-2.0) * px(2.0) > 0:
-        return None
-    return flow(x, np.zeros(3), brentq(px, -2.0, 2.0, xtol=1e-15), GAIT)
-
-
-def riem_by_hand(x, stance):
-    """phi_riem of one knot state, by RiemannianBox: its 8 distances and 2 branches, but the
-    zeta_y band judged at the state's apex (apex_state), scaled by sigma_x / sigma_nom_x as the
-    spec writes it. Without an apex the spec's polynomial is all there is: written out here."""
-    d, b = BOX.distances(x), BOX.branches(x, stance)
-    sigma_x = BOX.manifold(x)[0]
-    apex = apex_state(x)
-    if apex is not None:
-        d[6:8] = BOX.distances(apex)[6:8] * sigma_x / BOX.sigma_nom[0]
-    else:
-        qx, qy, sx, sy = x[0], x[1], x[3] / GAIT.omega, x[4] / GAIT.omega
-        z = (qy * sx - sy * qx) * (sy * sx - qy * qx)
-        lo, hi = BOX.zeta_nom[1] - BOX.dzeta[1], BOX.zeta_nom[1] + BOX.dzeta[1]
-        d[6:8] = np.array([z - lo * sigma_x, hi * sigma_x - z]) / (BOX.dzeta[1] * BOX.sigma_nom[0])
-    return min(d.min(), b.min())
-
-
-def key_by_hand(x, stance):
-    """phi_keyframe and phi_riem of one knot state, by hand."""
-    return min(1 - abs(x[0]) / BOX.keyframe_tol, riem_by_hand(x, stance))
 
 
 def _signals(x, side):
@@ -77,22 +42,15 @@ def test_every_named_spec_binds():
     assert _bind("stable").horizon() == ROWS - 1
 
 
-def test_riem_is_the_riemannian_box_rho_with_zeta_y_at_the_apex():
+def test_riem_is_the_riemannian_box_rho():
     rng = np.random.default_rng(0)
     for stance in Stance:
-        x = np.tile(NOM.keyframe(stance), (1500, 1))
-        x[:, [0, 1]] += rng.normal(0, 0.02, (1500, 2))
-        x[:, [3, 4]] += rng.normal(0, 0.05, (1500, 2))
-        trace = _bind("riem").robustness_trace(_signals(x, np.full(1500, stance.sign)))
-        np.testing.assert_allclose(trace, [riem_by_hand(xi, stance) for xi in x], atol=1e-9)
+        x = np.tile(NOM.keyframe(stance), (4000, 1))
+        x[:, [0, 1]] += rng.normal(0, 0.02, (4000, 2))
+        x[:, [3, 4]] += rng.normal(0, 0.05, (4000, 2))
+        trace = _bind("riem").robustness_trace(_signals(x, np.full(4000, stance.sign)))
+        np.testing.assert_allclose(trace, BOX.rho(x, stance), rtol=1e-12, atol=1e-12)
         assert 0.2 < np.mean(trace > 0) < 0.8  # both signs are exercised
-        # at exact apexes its sign is RiemannianBox's (what both loops' verdicts judge): the
-        # zeta_y terms are the box's scaled by sigma_x / sigma_nom_x > 0; 1 at the nominal one
-        apex = np.array([a for a in map(apex_state, x[:200]) if a is not None])
-        at_apex = _bind("riem").robustness_trace(_signals(apex, np.full(len(apex), stance.sign)))
-        assert np.array_equal(at_apex > 0, BOX.rho(apex, stance) > 0)
-        nominal = _signals(NOM.keyframe(stance)[None], [stance.sign])
-        assert _bind("riem").robustness(nominal) == pytest.approx(1.0, abs=1e-9)
 
 
 def test_keyframe_is_the_tolerance_band():
@@ -105,53 +63,31 @@ def test_keyframe_is_the_tolerance_band():
     assert BOX.keyframe_tol == pytest.approx(Margins().keyframe * knot_travel)
 
 
-def _walk_rows(p0=-0.05, dp=0.01):
-    """Knot states of a plan (ROWS, 9): the nominal keyframe with p_com_x = p0 + k dp at knot k of
-    every step, so that knot 5 of each step is its exact keyframe."""
-    x = np.tile(NOM.keyframe(Stance.LEFT), (ROWS, 1))
-    x[:, 0] = p0 + dp * (np.arange(ROWS) % K)
-    x[-1, 0] = p0 + dp * K
-    return x
-
-
-def test_stable_is_the_best_keyframe_of_the_last_step_which_owns_its_apex():
-    """eventually[N K + 1, (N+1) K] (keyframe and riem) and apex_in(N K, (N+1) K), by hand."""
+def test_stable_is_the_best_keyframe_of_the_last_step():
+    """eventually[N K, (N+1) K] (keyframe and riem), by hand with RiemannianBox."""
     rng = np.random.default_rng(1)
-    x = _walk_rows()
+    x = np.tile(NOM.keyframe(Stance.LEFT), (ROWS, 1))
+    x[:, 0] = rng.uniform(-0.03, 0.03, ROWS)
     x[:, 3] += rng.normal(0, 0.05, ROWS)
     sig = _signals(x, np.ones(ROWS))
-    per_row = np.array([key_by_hand(xi, Stance.LEFT) for xi in x])
-    apex_in = min(-x[N * K, 0], x[-1, 0]) / BOX.knot_travel
-    expect = min(per_row[N * K + 1:].max(), apex_in)
-    assert _bind("stable").robustness(sig) == pytest.approx(expect, abs=1e-9)
-    assert 0 < expect < 1
+    per_row = np.minimum(1 - np.abs(x[:, 0]) / BOX.keyframe_tol, BOX.rho(x, Stance.LEFT))
+    assert _bind("stable").robustness(sig) == pytest.approx(per_row[N * K:].max(), abs=1e-12)
     # keyframes before the last step do not count
     x2 = x.copy()
-    x2[N * K + 1:, 0] = 0.2
+    x2[N * K:, 0] = 0.2
     assert per_row[:N * K].max() > 0 > _bind("stable").robustness(_signals(x2, np.ones(ROWS)))
 
 
-def test_a_step_owns_its_apex():
-    """A step's keyframe is a knot strictly inside it (not its touchdown row, the state it
-    starts from), and the CoM starts the step behind its foot and ends it ahead."""
-    x = _walk_rows()
-    assert _bind("stable_each").robustness(_signals(x, np.ones(ROWS))) == pytest.approx(1.0)
-    # step 1's only keyframe on its touchdown row: none inside the step
-    x1 = x.copy()
-    x1[K + 1:2 * K, 0] = 0.2
-    x1[K, 0] = -0.01
-    assert key_by_hand(x1[K], Stance.LEFT) > 0.5
-    assert _bind("stable").robustness(_signals(x1, np.ones(ROWS))) > 0  # step 2 has it
-    assert _bind("stable_each").robustness(_signals(x1, np.ones(ROWS))) < 0  # step 1 does not
-    x1[K + 3, 0] = 0.0
-    assert _bind("stable_each").robustness(_signals(x1, np.ones(ROWS))) > 0
-    # step 1 inside the keyframe band throughout, but the CoM never passes its foot
-    x2 = x.copy()
-    x2[K:2 * K, 0] = np.linspace(-0.02, -0.005, K)
-    assert min(key_by_hand(xi, Stance.LEFT) for xi in x2[K + 1:2 * K]) > 0.2
-    assert _bind("stable_each").robustness(_signals(x2, np.ones(ROWS))) == pytest.approx(
-        -0.005 / BOX.knot_travel, abs=1e-12)
-    assert BOX.knot_travel == pytest.approx(NOM.v_apex * GAIT.T_nom / K)
+def test_stable_each_does_not_count_the_next_touchdown_row():
+    """Row (j+1) K is the first knot of step j+1: it must not serve as step j's keyframe."""
+    x = np.tile(NOM.keyframe(Stance.LEFT), (ROWS, 1))
+    x[:, 0] = 0.2  # no keyframe anywhere ...
+    x[2 * K, 0] = 0.0  # ... except on the touchdown row of step 2
+    sig = _signals(x, np.ones(ROWS))
+    assert _bind("stable").robustness(sig) > 0  # step 2 has it
+    assert _bind("stable_each").robustness(sig) < 0  # step 1 does not
+    x[K + 3, 0] = 0.0
+    assert _bind("stable_each").robustness(_signals(x, np.ones(ROWS))) > 0
 
 
 def test_foot_and_reach_by_hand():

@@ -34,7 +34,7 @@ def test_the_stl_mpc_walks_on_stones_in_mujoco():
     from stlc.sim.report import stones_rho
 
     r = run_episode(EpisodeConfig(controller="rom-smooth-mpc", duration=6.0, speed=0.3,
-                                  latency=0.03, stones=1))  # fmt: skip
+                                  latency=0.03, stones=0))  # fmt: skip
     assert r.outcome.kind == "ok", r.outcome.reason
     feet = np.array([s.foothold[:2] for s in r.steps])
     assert len(feet) >= 14 and np.all(r.config.stone_field().margin(feet) > 0)

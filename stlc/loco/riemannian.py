@@ -112,8 +112,6 @@ class RiemannianBox:
     lateral_offset: float
     keyframe_tol: float
     """Tolerance of phi_keyframe on p_com_x (m), see :attr:`Margins.keyframe`."""
-    knot_travel: float
-    """The CoM's travel in one nominal knot (m): the unit of the spec's ``apex_in``."""
 
     @classmethod
     def of(cls, gait: GaitParams, margins: Margins | None = None) -> RiemannianBox:
@@ -139,7 +137,6 @@ class RiemannianBox:
             s_apex=nom.v_apex / gait.omega,
             lateral_offset=nom.lateral_offset,
             keyframe_tol=m.keyframe * nom.v_apex * gait.dt_nom,
-            knot_travel=nom.v_apex * gait.dt_nom,
         )
 
     def spec_params(self) -> dict[str, float]:
@@ -152,7 +149,6 @@ class RiemannianBox:
             "dsigma_x": self.dsigma[0], "dsigma_y": self.dsigma[1],
             "dzeta_x": self.dzeta[0], "dzeta_y": self.dzeta[1],
             "s_apex": self.s_apex, "d": self.lateral_offset, "key_tol": self.keyframe_tol,
-            "knot_travel": self.knot_travel,
         }  # fmt: skip
 
     def manifold(self, x: Any) -> tuple[Any, Any, Any, Any]:
