@@ -370,9 +370,9 @@ def test_the_rom_mip_planners_differ_in_their_timing():
     assert search._backend("mpc", Stance.LEFT).search
 
 
-def _push_row(controller, force, recovered):
+def _push_row(controller, force, recovered, direction=90.0):
     return {"loop": "rom", "controller": controller, "speed": "0.3", "force": str(force),
-            "direction": "90.0", "phase": "0.5", "push_duration": "0.1", "recover_by": "2",
+            "direction": str(direction), "phase": "0.5", "push_duration": "0.1", "recover_by": "2",
             "recovered": "1" if recovered else "0",
             "outcome": "recovered" if recovered else "not-steady"}
 
@@ -393,3 +393,25 @@ def test_the_paired_comparison_counts_common_pushes_and_gives_mcnemars_exact_p()
     same = report.paired(rows[:2], rows[:2])
     assert same["p"] == 1.0 and same["only_base"] == same["only_other"] == 0
     assert "Paired comparison" not in report.markdown([r for r in rows if r["controller"] == "a"])
+
+
+def test_the_paired_comparison_counts_the_cells_below_and_above_the_first():
+    """Largest recovered forces by hand (every force up to it recovered), on common pushes:
+    at 90 deg a 120 N, b 80 N (b's 160 N after a failure does not count): below; at 180 deg a
+    0, b 120 N: above; at 270 deg both 80 N, and a's extra 40 N failure, a push b did not meet,
+    is left out (counted, it would make a's 0 and b above there too)."""
+    results = {90.0: ((1, 1, 0), (1, 0, 1)), 180.0: ((0, 1, 0), (1, 1, 0)), 270.0: ((1, 0, 0),) * 2}
+    rows = [_push_row(c, f, ok, d) for d, pair in results.items()
+            for c, oks in zip("ab", pair, strict=True)
+            for f, ok in zip((80, 120, 160), oks, strict=True)]
+    rows.append(_push_row("a", 40, False, 270.0))
+
+    def split(controller):
+        return [r for r in rows if r["controller"] == controller]
+
+    assert report.cells_against(split("a"), split("b")) == ([(0.5, 90.0)], [(0.5, 180.0)])
+    assert report.cells_against(split("b"), split("a")) == ([(0.5, 180.0)], [(0.5, 90.0)])
+    text = report.markdown(rows)
+    assert "| 1 / 1 |" in text and "b below a: 90 deg at 50%." in text
+    assert "cells below" not in report.markdown([r for r in rows if r["force"] == "80"])
+

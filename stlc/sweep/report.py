@@ -16,7 +16,8 @@ controller, how many of the common pushes both, only one or neither recovered, a
 exact two-sided p-value (a binomial test of the pushes only one of the two recovered): the
 probability of a split at least this uneven if the two recovered equally often. A count ratio
 over a few dozen pushes moves by a push or two with any change; this says whether it could be
-chance.
+chance. On a grid also the direction-phase cells where the controller's largest recovered force
+(on the common pushes) is below or above the first controller's, those below named.
 
 Solve times, where the rows have them: the median over the episodes of each episode's median
 solve, the 90th percentile of the episodes' 90th percentiles, the largest solve, and the mean
@@ -131,22 +132,49 @@ def paired(base: Sequence[dict[str, str]], other: Sequence[dict[str, str]]) -> d
     return out
 
 
+def cells_against(base: Sequence[dict[str, str]], other: Sequence[dict[str, str]]
+                  ) -> tuple[list[tuple[float, float]], list[tuple[float, float]]]:  # fmt: skip
+    """The (phase, direction) cells of the pushes common to ``base`` and ``other`` (rows of one
+    controller each, a grid) where ``other``'s largest recovered force
+    (:func:`stlc.loco.romsim.max_recovered`) is below ``base``'s, and those where it is above."""
+
+    def key(r: dict[str, str]) -> tuple[str, ...]:
+        return tuple(r.get(k, "") for k in PUSH_KEY)
+
+    common = {key(r) for r in base} & {key(r) for r in other}
+    a, b = (max_recovered(r for r in rows if key(r) in common) for rows in (base, other))
+    cells = sorted(a.keys() & b.keys())
+    return [c for c in cells if b[c] < a[c]], [c for c in cells if b[c] > a[c]]
+
+
 def paired_table(rows: Sequence[dict[str, str]]) -> str | None:
     """Markdown: each controller against the first on their common pushes (:func:`paired`);
-    None when no two controllers share a push."""
+    on a grid also the direction-phase cells where its largest recovered force is below or
+    above the first's (:func:`cells_against`, those below listed); None when no two
+    controllers share a push."""
     groups = list(by_label(rows).items())
-    lines = []
+    grid = is_grid(rows)
+    lines, below_lists = [], []
     for label, group in groups[1:]:
         c = paired(groups[0][1], group)
         n = c["both"] + c["only_base"] + c["only_other"] + c["neither"]
-        if n:
-            lines.append(f"| {label} | {n} | {c['both']} | {c['only_other']} | "
-                         f"{c['only_base']} | {c['neither']} | {c['p']:.3g} |")
+        if not n:
+            continue
+        cells = ""
+        if grid:
+            below, above = cells_against(groups[0][1], group)
+            cells = f" {len(below)} / {len(above)} |"
+            if below:
+                where = ", ".join(f"{d:g} deg at {p:.0%}" for p, d in below)
+                below_lists.append(f"{label} below {groups[0][0]}: {where}.")
+        lines.append(f"| {label} | {n} | {c['both']} | {c['only_other']} | "
+                     f"{c['only_base']} | {c['neither']} | {c['p']:.3g} |" + cells)
     if not lines:
         return None
     head = [f"| controller | common pushes | both | only it | only {groups[0][0]} | neither "
-            "| p (McNemar) |", "| --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
-    return "\n".join(head + lines)
+            "| p (McNemar) |" + (" cells below / above |" if grid else ""),
+            "| --- | ---: | ---: | ---: | ---: | ---: | ---: |" + (" ---: |" if grid else "")]
+    return "\n".join(head + lines + (["", *below_lists] if below_lists else []))
 
 
 def _floats(rows: Sequence[dict[str, str]], column: str) -> np.ndarray:
@@ -184,7 +212,8 @@ def markdown(rows: Sequence[dict[str, str]], title: str = "Push recovery") -> st
     if pairs is not None:
         parts += ["", "## Paired comparison", "", "The pushes both controllers met: which "
                   "recovered them, and the chance of a split this uneven if the two were equal "
-                  "(McNemar's exact test).", "", pairs]  # fmt: skip
+                  "(McNemar's exact test); on a grid, the direction-phase cells where its "
+                  "largest recovered force is below / above the first's.", "", pairs]  # fmt: skip
     solves = solve_table(rows)
     if solves is not None:
         parts += ["", "## Solve times", "", "Medians are over the episodes' median solves, "
