@@ -417,10 +417,12 @@ def test_no_negative_zero_in_outputs(tmp_path, capsys):
     spec.write_text("signal x\nspec main := -x >= 0\n")
     csv = tmp_path / "z.csv"
     csv.write_text("x\n0\n")
+    # the outputs name the files, and pytest's temporary folders are named pytest-0, ...
+    unnamed = lambda out: out.replace(str(spec), "").replace(str(csv), "")  # noqa: E731
     _, out, _ = cli(capsys, "eval", spec, "--signal", csv)
-    assert "robustness 0 at" in out and "-0" not in out
+    assert "robustness 0 at" in out and "-0" not in unnamed(out)
     _, out, _ = cli(capsys, "eval", spec, "--signal", csv, "--json", "--trace")
-    assert "-0" not in out
+    assert "-0" not in unnamed(out)
     _, out, _ = cli(capsys, "eval", spec, "--signal", csv, "--trace")
     assert out.splitlines()[1] == "0,0"
 
