@@ -113,6 +113,11 @@ def counts_table(rows: Sequence[dict[str, str]]) -> str:
 PUSH_KEY = ("speed", "force", "direction", "phase", "push_duration", "recover_by")
 
 
+def push_key(row: dict[str, str]) -> tuple[str, ...]:
+    """The row's push (:data:`PUSH_KEY`), to match rows of different controllers."""
+    return tuple(row.get(k, "") for k in PUSH_KEY)
+
+
 def paired(base: Sequence[dict[str, str]], other: Sequence[dict[str, str]]) -> dict[str, float]:
     """Recoveries of the pushes common to ``base`` and ``other`` (rows of one controller
     each): counts ``both``, ``only_base``, ``only_other``, ``neither`` and McNemar's exact
@@ -120,7 +125,7 @@ def paired(base: Sequence[dict[str, str]], other: Sequence[dict[str, str]]) -> d
     from scipy.stats import binomtest
 
     def recovered(rows: Sequence[dict[str, str]]) -> dict[tuple[str, ...], bool]:
-        return {tuple(r.get(k, "") for k in PUSH_KEY): r["recovered"] == "1" for r in rows}
+        return {push_key(r): r["recovered"] == "1" for r in rows}
 
     a, b = recovered(base), recovered(other)
     pairs = [(a[k], b[k]) for k in a.keys() & b.keys()]
@@ -137,12 +142,8 @@ def cells_against(base: Sequence[dict[str, str]], other: Sequence[dict[str, str]
     """The (phase, direction) cells of the pushes common to ``base`` and ``other`` (rows of one
     controller each, a grid) where ``other``'s largest recovered force
     (:func:`stlc.loco.romsim.max_recovered`) is below ``base``'s, and those where it is above."""
-
-    def key(r: dict[str, str]) -> tuple[str, ...]:
-        return tuple(r.get(k, "") for k in PUSH_KEY)
-
-    common = {key(r) for r in base} & {key(r) for r in other}
-    a, b = (max_recovered(r for r in rows if key(r) in common) for rows in (base, other))
+    common = {push_key(r) for r in base} & {push_key(r) for r in other}
+    a, b = (max_recovered(r for r in rows if push_key(r) in common) for rows in (base, other))
     cells = sorted(a.keys() & b.keys())
     return [c for c in cells if b[c] < a[c]], [c for c in cells if b[c] > a[c]]
 
