@@ -228,13 +228,16 @@ def test_bad_timing_options_are_data_errors():
             StlMpc(backend="mip", options=options).solve(x, Stance.LEFT, elapsed)
 
 
-def test_the_smooth_start_gives_the_mip_its_timing_and_is_never_beaten():
+def test_the_smooth_start_is_the_plan_where_it_meets_the_spec_and_the_milp_repairs_it():
     """StlMpc(smooth_start=True): the smooth MPC's plan from the same state is one of the MIP's
     starts. From the pushed state the MIP alone (timing search) plans for `mpc` at rho_check
-    0.01 (measured); started from the smooth plan (0.98) at its durations, the MILP's plan is
-    at least as good by the exact objective (rho_check - L1 cost, the MIP backend's measure)
-    and by the robustness computed by hand from the knots, and it is a ROM trajectory at
-    those durations. The smooth backend cannot start from itself."""
+    0.01 (measured); the smooth plan misses `mpc_each` (-1.20) and meets `mpc` (0.99). So the
+    chain solves the MILP for `mpc_each` only (it cannot meet it either) and for `mpc` the
+    smooth plan is the plan, its knots unchanged and no MILP built. With `mpc_each` alone the
+    MILP repairs the smooth plan: started at its durations, its plan is at least as good by
+    the exact objective (rho_check - L1 cost, the MIP backend's measure) and by the robustness
+    computed by hand from the knots, and it is a ROM trajectory at those durations. The smooth
+    backend cannot start from itself."""
     from stlc.errors import DataError
 
     alone = StlMpc(backend="mip", options={"timing": "search"})
@@ -242,13 +245,25 @@ def test_the_smooth_start_gives_the_mip_its_timing_and_is_never_beaten():
     x, elapsed = _pushed_state(alone.gait)
     a, b = alone.solve(x, Stance.LEFT, elapsed), hybrid.solve(x, Stance.LEFT, elapsed)
     smooth = hybrid._smooth._prev
-    assert smooth is not None and smooth.planner == "smooth-start" and a.spec == b.spec
-    np.testing.assert_allclose(b.T[0], smooth.T[0], atol=1e-9)  # the search's start
-    backend = hybrid._backend(b.spec, Stance.LEFT)
-    assert backend._scored(b)[0] >= backend._scored(smooth)[0] - 1e-9
-    assert _rho_by_hand(b, b.spec) == pytest.approx(b.rho_check, abs=1e-9)
-    assert b.rho_check >= smooth.rho_check - 1e-9 and b.rho_check > a.rho_check + 0.5
-    _assert_rom_plan(b, hybrid, x, elapsed)
+    assert smooth is not None and smooth.planner == "smooth-start"
+    assert hybrid.check(smooth, hybrid.formulas["mpc_each"]) < 0 < smooth.rho_check
+    assert (b.spec, b.planner) == ("mpc", hybrid.name) and "mpc: the smooth start meets it" in b.message
+    np.testing.assert_array_equal(b.x, smooth.x)
+    np.testing.assert_array_equal(b.T, smooth.T)
+    assert list(hybrid._backends) == [("mpc_each", Stance.LEFT)]
+    assert _rho_by_hand(b, "mpc") == pytest.approx(b.rho_check, abs=1e-9)
+    assert b.rho_check > a.rho_check + 0.5
+
+    each = StlMpc("mpc_each", backend="mip", options={"timing": "search"}, smooth_start=True)
+    c = each.solve(x, Stance.LEFT, elapsed)
+    smooth = each._smooth._prev
+    assert smooth.rho_check < 0 and "smooth start" not in c.message
+    np.testing.assert_allclose(c.T[0], smooth.T[0], atol=1e-6)  # the search's start
+    backend = each._backend(c.spec, Stance.LEFT)
+    assert backend._scored(c)[0] >= backend._scored(smooth)[0] - 1e-9
+    assert _rho_by_hand(c, c.spec) == pytest.approx(c.rho_check, abs=1e-9)
+    assert c.rho_check >= smooth.rho_check - 1e-9
+    _assert_rom_plan(c, each, x, elapsed)
     hybrid.reset()
     assert hybrid._smooth._prev is None
     with pytest.raises(DataError, match="smooth_start"):

@@ -111,11 +111,15 @@ class StlMpc:
     MLPs it recovers 371 of 432 pushes (306 before the steered shift, 242 without keep; ALIP
     177; docs/sim-mpc.md).
     ``smooth_start`` (MIP backend only): each solve first runs the smooth MPC of the same specs,
-    horizon, gait, collision function and stones (k, keep, sticky as given; its own warm
-    start) and adds its plan to the starts, so that the MIP linearises at it and takes its
-    step durations as the timing's start when it scores best: the NLP as the MILP's primal
-    heuristic for the durations it cannot choose. The MIP keeps its start when its MILPs do
-    not improve the exact objective (docs/locomotion-mpc.md measures it on the ROM grid).
+    horizon, gait, collision function and stones (k, keep, sticky, sensitivity as given;
+    its own warm start) and adds its plan to the starts, so that the MIP linearises at it and
+    takes its step durations as the timing's start when it scores best: the NLP as the MILP's primal
+    heuristic for the durations it cannot choose. Where the smooth plan already meets a spec
+    of the chain (exact robustness > 0) it is the plan for that spec and no MILP is solved
+    (satisfy first: an incumbent that meets the spec ends the search, as ``timing_stop`` ends
+    the timing search; the message says so); elsewhere the MILPs repair it, and the MIP keeps
+    its start when they do not improve the exact objective. On the ROM grid this recovers 396
+    of 432 against 370 with the MILP always solved (docs/locomotion-mpc.md).
     """
 
     def __init__(
@@ -204,7 +208,7 @@ class StlMpc:
             self.specs, "smooth", N=N, w=w, T_bounds=self.T_bounds, collision=collision,
             eps=eps, collision_form=collision_form, gait=gait, margins=margins, stones=stones,
             k=k, method=method, reach_margin=reach_margin, sticky=sticky, keep=keep,
-            name="smooth-start",
+            sensitivity=sensitivity, name="smooth-start",
         ) if smooth_start else None  # fmt: skip
 
     @property
@@ -269,8 +273,10 @@ class StlMpc:
                     moved.append(dataclasses.replace(shifted, origin=origin))
                     cleared.append(steer)
         starts = [*moved, self.alip_guess(x, stance, elapsed, origin, bounds0)]
+        smooth = None  # the smooth start's index in starts
         if self._smooth is not None:
             starts.append(self._smooth.solve(x, stance, elapsed, foot))
+            smooth = len(starts) - 1
         chosen: LocoPlan | None = None
         messages = []
         same_step = prev is not None and prev.stance[0] is stance and elapsed > prev.elapsed
@@ -279,6 +285,13 @@ class StlMpc:
         for name in self.specs[first:]:
             formula = self.formulas[name]
             scores = [self.check(s, formula) for s in starts]
+            if smooth is not None and scores[smooth] > 0:  # no MILP needed
+                messages.append(f"{name}: the smooth start meets it")
+                incumbent = starts[smooth]  # its own previous plan is not this MPC's: not kept
+                status = "feasible" if incumbent.status == "kept" else incumbent.status
+                chosen = dataclasses.replace(incumbent, status=status, planner=self.name,
+                                             spec=name, rho_check=scores[smooth])  # fmt: skip
+                break
             guess = starts[int(np.argmax(scores))]
             backend = self._backend(name, stance)
             continuing = any(guess is m for m in moved) and same_step and prev.ok \
