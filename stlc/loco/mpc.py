@@ -111,15 +111,16 @@ class StlMpc:
     MLPs it recovers 371 of 432 pushes (306 before the steered shift, 242 without keep; ALIP
     177; docs/sim-mpc.md).
     ``smooth_start`` (MIP backend only): each solve first runs the smooth MPC of the same specs,
-    horizon, gait, collision function and stones (k, keep, sticky, sensitivity as given;
-    its own warm start) and adds its plan to the starts, so that the MIP linearises at it and
-    takes its step durations as the timing's start when it scores best: the NLP as the MILP's primal
+    horizon, gait, collision function and stones (k, keep, sticky, sensitivity as given; its
+    own warm start) and adds its plan to the starts, so that the MIP linearises at it and takes
+    its step durations as the timing's start when it scores best: the NLP as the MILP's primal
     heuristic for the durations it cannot choose. Where the smooth plan already meets a spec
     of the chain (exact robustness > 0) it is the plan for that spec and no MILP is solved
-    (satisfy first: an incumbent that meets the spec ends the search, as ``timing_stop`` ends
-    the timing search; the message says so); elsewhere the MILPs repair it, and the MIP keeps
-    its start when they do not improve the exact objective. On the ROM grid this recovers 396
-    of 432 against 370 with the MILP always solved (docs/locomotion-mpc.md).
+    (nor is ``keep``'s previous plan weighed against it; satisfy first: an incumbent that
+    meets the spec ends the search, as ``timing_stop`` ends the timing search; the message
+    says so); elsewhere the MILPs repair it, and the MIP keeps its start when they do not
+    improve the exact objective. On the ROM grid this recovers 396 of 432 against 370 with
+    the MILP always solved (docs/locomotion-mpc.md).
     """
 
     def __init__(
