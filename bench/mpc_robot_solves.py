@@ -23,14 +23,13 @@ import ast
 import copy
 import pickle
 import re
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from stlc.commands.options import parsed_by
-from stlc.errors import DataError, StlcError
+from stlc.commands.options import parsed_by, run_script
+from stlc.errors import DataError
 from stlc.loco.mpc import StlMpc
 from stlc.loco.push import Push
 from stlc.sim.episode import EpisodeConfig, run_episode
@@ -140,8 +139,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    try:
-        main()
-    except StlcError as err:
-        print(f"error: {err}", file=sys.stderr)
-        sys.exit(1)
+    run_script(main)

@@ -21,10 +21,9 @@ direction, phases 0-0.8: the off-grid check of issue 13).
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
-from stlc.errors import StlcError
+from stlc.commands.options import run_script
 from stlc.loco.push import PAPER_GRID, PushGrid, random_pushes
 from stlc.sweep import report
 from stlc.sweep.executors import default_workers, make_executor
@@ -75,11 +74,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    try:
-        sys.exit(main())
-    except StlcError as err:
-        print(err, file=sys.stderr)
-        sys.exit(1)
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        sys.exit(130)
+    run_script(main)

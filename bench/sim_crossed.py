@@ -12,12 +12,10 @@ Prints the episode's verdict, the MLPs' largest error against MuJoCo and the sma
 from __future__ import annotations
 
 import argparse
-import sys
 
 import numpy as np
 
-from stlc.commands.options import parsed_by
-from stlc.errors import StlcError
+from stlc.commands.options import parsed_by, run_script
 from stlc.loco.push import Push
 from stlc.sim.episode import EpisodeConfig, run_episode
 from stlc.sim.figures import collision_trace, plot_crossed
@@ -58,8 +56,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    try:
-        sys.exit(main())
-    except StlcError as err:
-        print(err, file=sys.stderr)
-        sys.exit(1)
+    run_script(main)

@@ -15,13 +15,11 @@ is not compared.
 from __future__ import annotations
 
 import argparse
-import sys
 
 import mujoco
 import numpy as np
 
-from stlc.commands.options import parsed_by
-from stlc.errors import StlcError
+from stlc.commands.options import parsed_by, run_script
 from stlc.loco.collision.data import GroundTruth
 from stlc.loco.collision.pairs import PAIRS
 from stlc.loco.push import Push
@@ -81,8 +79,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    try:
-        sys.exit(main())
-    except StlcError as err:
-        print(err, file=sys.stderr)
-        sys.exit(1)
+    run_script(main)

@@ -506,3 +506,24 @@ def test_tests_skip_without_the_model_unless_required(tmp_path):
     proc = subprocess.run(args, cwd=ROOT, capture_output=True, text=True,
                           env={**env, "STLC_REQUIRE_MODEL": "1"})  # fmt: skip
     assert proc.returncode == 1 and "1 error" in proc.stdout, proc.stdout
+
+
+def test_a_script_entry_turns_bad_input_into_a_message_and_an_exit_code(capsys):
+    """`run_script` (the bench scripts' entry): main's return code is the exit code, a
+    StlcError a one-line message and code 1 (no traceback), an interrupt code 130."""
+    from stlc.commands.options import run_script
+    from stlc.errors import DataError
+
+    def bad() -> int:
+        raise DataError("the CSV has no column 'x'")
+
+    def interrupted() -> int:
+        raise KeyboardInterrupt
+
+    for entry, code in ((lambda: 3, 3), (lambda: None, 0), (bad, 1), (interrupted, 130)):
+        with pytest.raises(SystemExit) as exit_:
+            run_script(entry)
+        assert exit_.value.code == code
+    err = capsys.readouterr().err
+    assert "error: the CSV has no column 'x'\n" in err and "interrupted\n" in err
+    assert "Traceback" not in err

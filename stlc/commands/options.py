@@ -26,6 +26,20 @@ def parsed_by(parse: Callable[[str], Any]) -> Callable[[str], Any]:
     return convert
 
 
+def run_script(main: Callable[[], int | None]) -> None:
+    """A script's entry (the bench scripts): exit with ``main()``'s code; bad input (a
+    :class:`StlcError`) is a one-line message on stderr and code 1, an interrupt code 130."""
+    try:
+        code = main()
+    except StlcError as err:
+        print(f"error: {err}", file=sys.stderr)
+        sys.exit(1)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        sys.exit(130)
+    sys.exit(code or 0)
+
+
 def positive_int(text: str) -> int:
     """argparse type: a whole number >= 1 (else a usage error)."""
     return _int_at_least(text, 1)
