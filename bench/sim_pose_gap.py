@@ -19,7 +19,7 @@ import argparse
 import mujoco
 import numpy as np
 
-from stlc.commands.options import parsed_by, run_script
+from stlc.commands.options import parsed_by, positive_int, run_script
 from stlc.loco.collision.data import GroundTruth
 from stlc.loco.collision.pairs import PAIRS
 from stlc.loco.push import Push
@@ -34,7 +34,8 @@ def main() -> int:
     ap.add_argument("--push", type=parsed_by(Push.parse), default=Push.parse("240@120:0.5"))
     ap.add_argument("--speed", type=float, default=0.3)
     ap.add_argument("--latency", type=parsed_by(parse_latency), default=0.07)
-    ap.add_argument("--samples", type=int, default=5, help="logged samples up to the closest")
+    ap.add_argument("--samples", type=positive_int, default=5,
+                    help="logged samples up to the closest")
     args = ap.parse_args()
     config = EpisodeConfig(controller=args.controller, duration=5.0, speed=args.speed,
                            push=args.push, push_after=2.0, latency=args.latency)  # fmt: skip
@@ -51,16 +52,17 @@ def main() -> int:
         mujoco.mj_kinematics(model, data)
         return float(truth.ik.cassie.pair_distances(data)[pair])
 
+    def stance(j: int) -> str:
+        return "left" if log["stance"][j] > 0 else "right"
+
     def training_pose(j: int) -> np.ndarray:
         """The MLPs' training pose (CassieIK.rom) of logged sample j's ROM state."""
         com, swing = ([log[f"{p}_{a}"][j] for a in "xyz"] for p in ("p_com", "p_sw"))
-        stance = "left" if log["stance"][j] > 0 else "right"
-        return truth.ik.rom(com, swing, stance, best_effort=True).qpos
+        return truth.ik.rom(com, swing, stance(j), best_effort=True).qpos
 
     print("t (s)   stance  MLP (m)  training pose (m)  MuJoCo (m)  roll, pitch (deg)")
     for j in np.linspace(max(0, i - 3 * (args.samples - 1)), i, args.samples).astype(int):
-        stance = "left" if log["stance"][j] > 0 else "right"
-        print(f"{log['t'][j]:.3f}   {stance:6s}  {trace.predicted[j, pair]:+.3f}    "
+        print(f"{log['t'][j]:.3f}   {stance(j):6s}  {trace.predicted[j, pair]:+.3f}    "
               f"{distance(training_pose(j)):+.3f}             {trace.truth[j, pair]:+.3f}      "
               f"{np.degrees(log['roll'][j]):+.1f}, {np.degrees(log['pitch'][j]):+.1f}")  # fmt: skip
     robot, trained = np.asarray(result.qpos[i], float), training_pose(i)
